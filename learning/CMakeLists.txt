@@ -1,0 +1,1 @@
+# (filled in by the learning module work)

@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(PerceptFoam VERSION 0.1.0 LANGUAGES CXX)
+project(PerceptFoam VERSION 0.1.0 LANGUAGES C CXX)
 
 # PerceptFoam: an agent cylinder that perceives a Karman street through 200 pressure taps.
 #   learning/  in-house CNN/GRU/PPO on Eigen (no OpenFOAM)

@@ -3,6 +3,7 @@ find_package(HDF5 REQUIRED COMPONENTS C)
 
 # Everything of the driver except main(), so the tests link the same code the executable runs.
 add_library(driver_core STATIC
+  case_writer.cpp
 )
 target_include_directories(driver_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(driver_core SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})

@@ -1,0 +1,2 @@
+// Case writer: turns a CaseConfig into a runnable OpenFOAM case (filled in below).
+namespace perceptfoam {}

@@ -6,8 +6,8 @@
 
 namespace perceptfoam {
 
-std::string moveCommandProblem(const MoveCommand& command, const MoveCommand* previous,
-                               double yMin, double yMax) {
+std::string moveCommandProblem(const MoveCommand& command, const MoveCommand* previous, double yMin,
+                               double yMax) {
   if (!std::isfinite(command.tStart) || !std::isfinite(command.tEnd) ||
       !std::isfinite(command.yTarget)) {
     return "tStart, tEnd and yTarget must be finite numbers";

@@ -1,0 +1,9 @@
+# Unit tests of driver_core (no OpenFOAM needed): run in seconds.
+add_executable(driver_unit_tests
+  config_test.cpp
+)
+target_link_libraries(driver_unit_tests PRIVATE driver_core GTest::gtest_main)
+target_compile_definitions(driver_unit_tests PRIVATE
+  PERCEPTFOAM_TEST_PYTHON="/usr/bin/python3")
+perceptfoam_warnings(driver_unit_tests)
+gtest_discover_tests(driver_unit_tests PROPERTIES LABELS driver)

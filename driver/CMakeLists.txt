@@ -3,6 +3,9 @@ find_package(HDF5 REQUIRED COMPONENTS C)
 
 # Everything of the driver except main(), so the tests link the same code the executable runs.
 add_library(driver_core STATIC
+  config.cpp
+  move_command.cpp
+  numbers.cpp
   case_writer.cpp
 )
 target_include_directories(driver_core PUBLIC ${PROJECT_SOURCE_DIR})

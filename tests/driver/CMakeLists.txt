@@ -1,6 +1,7 @@
 # Unit tests of driver_core (no OpenFOAM needed): run in seconds.
 add_executable(driver_unit_tests
   config_test.cpp
+  trajectory_test.cpp
 )
 target_link_libraries(driver_unit_tests PRIVATE driver_core GTest::gtest_main)
 target_compile_definitions(driver_unit_tests PRIVATE

@@ -4,6 +4,7 @@ find_package(HDF5 REQUIRED COMPONENTS C)
 # Everything of the driver except main(), so the tests link the same code the executable runs.
 add_library(driver_core STATIC
   config.cpp
+  trajectory.cpp
   move_command.cpp
   numbers.cpp
   case_writer.cpp

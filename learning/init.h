@@ -16,7 +16,8 @@ namespace learning {
 template <typename T>
 void init_uniform(Parameter<T>& p, double bound, Rng& rng) {
   T* data = p.value.data();
-  for (Eigen::Index i = 0; i < p.value.size(); ++i) data[i] = static_cast<T>(rng.uniform(-bound, bound));
+  for (Eigen::Index i = 0; i < p.value.size(); ++i)
+    data[i] = static_cast<T>(rng.uniform(-bound, bound));
 }
 
 // kaiming_uniform_(a = sqrt(5)): gain = sqrt(2 / (1 + a^2)) = sqrt(1/3),

@@ -31,9 +31,7 @@ class Layer {
   // PyTorch's default initialisation for this layer (no-op for activations).
   virtual void reset_parameters(Rng& /*rng*/) {}
 
-  // Rows of y for `in_rows` rows of x (features or channels).
-  virtual int output_rows() const = 0;
-  // Columns of y per column group of x (Conv1d changes the length of each frame).
+  // "Conv1d", "ReLU", ... (for messages and the architecture record).
   virtual std::string kind() const = 0;
 
   // Deep copy (used for the EMA target encoder).

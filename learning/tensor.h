@@ -62,7 +62,8 @@ using NamedParameters = std::vector<NamedParameter<T>>;
 template <typename T>
 void append_prefixed(NamedParameters<T>& out, const std::string& prefix,
                      const NamedParameters<T>& inner) {
-  for (const auto& p : inner) out.push_back({prefix.empty() ? p.name : prefix + "." + p.name, p.param});
+  for (const auto& p : inner)
+    out.push_back({prefix.empty() ? p.name : prefix + "." + p.name, p.param});
 }
 
 template <typename T>

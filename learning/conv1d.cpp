@@ -1,0 +1,173 @@
+#include "learning/conv1d.h"
+
+#include <stdexcept>
+#include <string>
+
+#include "learning/init.h"
+#include "learning/threads.h"
+
+namespace learning {
+
+template <typename T>
+Conv1d<T>::Conv1d(int in_channels, int out_channels, int kernel, int stride, int padding,
+                  int input_length)
+    : weight({out_channels, in_channels, kernel}),
+      bias({out_channels}),
+      in_channels_(in_channels),
+      out_channels_(out_channels),
+      kernel_(kernel),
+      stride_(stride),
+      padding_(padding),
+      input_length_(input_length),
+      output_length_((input_length + 2 * padding - kernel) / stride + 1) {
+  if (in_channels < 1 || out_channels < 1 || kernel < 1 || stride < 1 || padding < 0 ||
+      padding > input_length || input_length + 2 * padding < kernel)
+    throw std::invalid_argument("Conv1d: invalid geometry (in " + std::to_string(in_channels) +
+                                ", out " + std::to_string(out_channels) + ", kernel " +
+                                std::to_string(kernel) + ", stride " + std::to_string(stride) +
+                                ", padding " + std::to_string(padding) + ", length " +
+                                std::to_string(input_length) + ")");
+  source_position_.resize(static_cast<size_t>(output_length_) * kernel_);
+  for (int o = 0; o < output_length_; ++o)
+    for (int k = 0; k < kernel_; ++k) {
+      int position = (o * stride_ + k - padding_) % input_length_;
+      if (position < 0) position += input_length_;
+      source_position_[static_cast<size_t>(o) * kernel_ + k] = position;
+    }
+}
+
+template <typename T>
+void Conv1d<T>::reset_parameters(Rng& rng) {
+  const int fan_in = in_channels_ * kernel_;
+  init_kaiming_uniform_sqrt5(weight, fan_in, rng);
+  init_uniform(bias, 1.0 / std::sqrt(static_cast<double>(fan_in)), rng);
+}
+
+template <typename T>
+RowMat<T> Conv1d<T>::permuted_weight() const {
+  RowMat<T> w(out_channels_, kernel_ * in_channels_);
+  for (int o = 0; o < out_channels_; ++o)
+    for (int c = 0; c < in_channels_; ++c)
+      for (int k = 0; k < kernel_; ++k)
+        w(o, k * in_channels_ + c) = weight.value(o, c * kernel_ + k);
+  return w;
+}
+
+template <typename T>
+int Conv1d<T>::chunk_frames() const {
+  // About 512 output positions per GEMM: the im2col buffer stays in L2 and the GEMM is still
+  // wide enough for Eigen's kernels to run near peak.
+  return std::max(1, 512 / output_length_);
+}
+
+template <typename T>
+void Conv1d<T>::im2col(const Mat<T>& x, Eigen::Index first_frame, int frames, Mat<T>& cols) const {
+  const int rows = kernel_ * in_channels_;
+  cols.resize(rows, static_cast<Eigen::Index>(frames) * output_length_);
+  const T* src = x.data();
+  T* dst = cols.data();
+  for (int f = 0; f < frames; ++f) {
+    const T* frame = src + (first_frame + f) * input_length_ * in_channels_;
+    for (int o = 0; o < output_length_; ++o) {
+      const int* positions = &source_position_[static_cast<size_t>(o) * kernel_];
+      for (int k = 0; k < kernel_; ++k) {
+        const T* column = frame + static_cast<Eigen::Index>(positions[k]) * in_channels_;
+        for (int c = 0; c < in_channels_; ++c) dst[c] = column[c];
+        dst += in_channels_;
+      }
+    }
+  }
+}
+
+template <typename T>
+void Conv1d<T>::col2im_add(const Mat<T>& cols, Eigen::Index first_frame, int frames,
+                           Mat<T>& dx) const {
+  const T* src = cols.data();
+  T* base = dx.data();
+  for (int f = 0; f < frames; ++f) {
+    T* frame = base + (first_frame + f) * input_length_ * in_channels_;
+    for (int o = 0; o < output_length_; ++o) {
+      const int* positions = &source_position_[static_cast<size_t>(o) * kernel_];
+      for (int k = 0; k < kernel_; ++k) {
+        T* column = frame + static_cast<Eigen::Index>(positions[k]) * in_channels_;
+        for (int c = 0; c < in_channels_; ++c) column[c] += src[c];
+        src += in_channels_;
+      }
+    }
+  }
+}
+
+template <typename T>
+void Conv1d<T>::forward(const Mat<T>& x, Mat<T>& y) const {
+  if (x.rows() != in_channels_ || x.cols() % input_length_ != 0)
+    throw std::invalid_argument("Conv1d::forward: input is " + std::to_string(x.rows()) + " x " +
+                                std::to_string(x.cols()) + ", expected " +
+                                std::to_string(in_channels_) + " x (frames * " +
+                                std::to_string(input_length_) + ")");
+  const int frames = static_cast<int>(x.cols() / input_length_);
+  y.resize(out_channels_, static_cast<Eigen::Index>(frames) * output_length_);
+  const RowMat<T> w = permuted_weight();
+  const int chunk = chunk_frames();
+  const int chunks = (frames + chunk - 1) / chunk;
+#pragma omp parallel if (chunks > 1)
+  {
+    Mat<T> cols;
+#pragma omp for schedule(static)
+    for (int i = 0; i < chunks; ++i) {
+      const int f0 = i * chunk, nf = std::min(chunk, frames - f0);
+      im2col(x, f0, nf, cols);
+      auto out = y.middleCols(static_cast<Eigen::Index>(f0) * output_length_,
+                              static_cast<Eigen::Index>(nf) * output_length_);
+      out.noalias() = w * cols;
+      out.colwise() += bias.value.col(0);
+    }
+  }
+}
+
+template <typename T>
+void Conv1d<T>::backward(const Mat<T>& x, const Mat<T>& /*y*/, const Mat<T>& dy, Mat<T>& dx) {
+  const int frames = static_cast<int>(x.cols() / input_length_);
+  if (dy.rows() != out_channels_ || dy.cols() != static_cast<Eigen::Index>(frames) * output_length_)
+    throw std::invalid_argument("Conv1d::backward: gradient shape does not match the output");
+  dx.setZero(in_channels_, x.cols());
+  const RowMat<T> w = permuted_weight();
+  const int chunk = chunk_frames();
+  // Fixed blocks of frames, each with its own partial weight gradient (see threads.h).
+  const int blocks = std::min(kReductionBlocks, frames);
+  std::vector<Mat<T>> block_dw(blocks, Mat<T>::Zero(out_channels_, w.cols()));
+  std::vector<Vec<T>> block_db(blocks, Vec<T>::Zero(out_channels_));
+#pragma omp parallel if (frames > 2 * chunk)
+  {
+    Mat<T> cols, dcols;
+#pragma omp for schedule(static)
+    for (int b = 0; b < blocks; ++b) {
+      int begin, end;
+      block_range(frames, blocks, b, begin, end);
+      for (int f0 = begin; f0 < end; f0 += chunk) {
+        const int nf = std::min(chunk, end - f0);
+        im2col(x, f0, nf, cols);
+        const auto grad_out = dy.middleCols(static_cast<Eigen::Index>(f0) * output_length_,
+                                            static_cast<Eigen::Index>(nf) * output_length_);
+        block_dw[b].noalias() += grad_out * cols.transpose();
+        block_db[b] += grad_out.rowwise().sum();
+        dcols.noalias() = w.transpose() * grad_out;
+        col2im_add(dcols, f0, nf, dx);
+      }
+    }
+  }
+  for (int b = 1; b < blocks; ++b) {
+    block_dw[0] += block_dw[b];
+    block_db[0] += block_db[b];
+  }
+  for (int o = 0; o < out_channels_; ++o) {
+    for (int c = 0; c < in_channels_; ++c)
+      for (int k = 0; k < kernel_; ++k)
+        weight.grad(o, c * kernel_ + k) += block_dw[0](o, k * in_channels_ + c);
+    bias.grad(o, 0) += block_db[0](o);
+  }
+}
+
+template class Conv1d<float>;
+template class Conv1d<double>;
+
+}  // namespace learning

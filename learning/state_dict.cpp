@@ -1,0 +1,210 @@
+#include "learning/state_dict.h"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+namespace learning {
+
+namespace {
+
+std::string shape_string(const std::vector<int>& shape) {
+  std::string s = "[";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+  return s + "]";
+}
+
+bool in_scope(const std::string& name, const std::vector<std::string>& only) {
+  if (only.empty()) return true;
+  for (const auto& prefix : only)
+    if (name.size() > prefix.size() && name.compare(0, prefix.size(), prefix) == 0 &&
+        name[prefix.size()] == '.')
+      return true;
+  return false;
+}
+
+}  // namespace
+
+template <typename T>
+nlohmann::json tensor_to_json(const RowMat<T>& value, const std::vector<int>& shape) {
+  std::vector<T> data(value.data(), value.data() + value.size());
+  for (size_t i = 0; i < data.size(); ++i)
+    if (!std::isfinite(data[i]))
+      throw std::runtime_error("tensor_to_json: value " + std::to_string(i) + " is not finite");
+  return {{"shape", shape}, {"data", data}};
+}
+
+template <typename T>
+void tensor_from_json(const nlohmann::json& j, const std::vector<int>& expected_shape,
+                      RowMat<T>& value, const std::string& what) {
+  if (!j.is_object() || !j.contains("shape") || !j.contains("data"))
+    throw std::runtime_error(what + ": not a {\"shape\", \"data\"} tensor entry");
+  std::vector<int> shape;
+  try {
+    shape = j.at("shape").get<std::vector<int>>();
+  } catch (const nlohmann::json::exception&) {
+    throw std::runtime_error(what + ": \"shape\" is not a list of integers");
+  }
+  if (shape != expected_shape)
+    throw std::runtime_error(what + " has shape " + shape_string(shape) + ", expected " +
+                             shape_string(expected_shape));
+  const auto& data = j.at("data");
+  int rows = expected_shape.empty() ? 1 : expected_shape[0], cols = 1;
+  for (size_t i = 1; i < expected_shape.size(); ++i) cols *= expected_shape[i];
+  if (!data.is_array() || data.size() != static_cast<size_t>(rows) * cols)
+    throw std::runtime_error(what + ": \"data\" has " +
+                             std::to_string(data.is_array() ? data.size() : 0) + " values, shape " +
+                             shape_string(shape) + " needs " +
+                             std::to_string(static_cast<size_t>(rows) * cols));
+  value.resize(rows, cols);
+  T* out = value.data();
+  for (size_t i = 0; i < data.size(); ++i) {
+    if (!data[i].is_number())
+      throw std::runtime_error(what + ": value " + std::to_string(i) + " is not a number");
+    // Through double: the file's decimal text is the shortest round-trip form of the value.
+    out[i] = static_cast<T>(data[i].get<double>());
+  }
+}
+
+template <typename T>
+nlohmann::json state_dict_to_json(const NamedParameters<T>& params, const nlohmann::json& meta) {
+  nlohmann::json j = nlohmann::json::object();
+  j["meta"] = meta;
+  for (const auto& p : params) j[p.name] = tensor_to_json(p.param->value, p.param->shape);
+  return j;
+}
+
+template <typename T>
+void load_state_dict(const nlohmann::json& j, const NamedParameters<T>& params,
+                     const std::string& source, const std::vector<std::string>& only) {
+  if (!j.is_object()) throw std::runtime_error(source + ": not a JSON object of tensors");
+  std::vector<std::string> problems;
+  std::set<std::string> expected;
+  // Parse into temporaries first: a failed load leaves the net untouched.
+  std::vector<RowMat<T>> loaded;
+  for (const auto& p : params) {
+    if (!in_scope(p.name, only)) continue;
+    expected.insert(p.name);
+    if (!j.contains(p.name)) {
+      problems.push_back("missing tensor '" + p.name + "' (shape " + shape_string(p.param->shape) +
+                         ")");
+      continue;
+    }
+    try {
+      RowMat<T> v;
+      tensor_from_json(j.at(p.name), p.param->shape, v, "tensor '" + p.name + "'");
+      loaded.push_back(std::move(v));
+    } catch (const std::runtime_error& e) {
+      problems.push_back(e.what());
+    }
+  }
+  for (const auto& [name, value] : j.items()) {
+    if (name == "meta" || expected.count(name)) continue;
+    if (only.empty()) problems.push_back("unexpected tensor '" + name + "'");
+  }
+  if (!problems.empty()) {
+    std::string message = source + ": cannot load weights:";
+    for (const auto& p : problems) message += "\n  " + p;
+    throw std::runtime_error(message);
+  }
+  size_t k = 0;
+  for (const auto& p : params)
+    if (in_scope(p.name, only)) p.param->value = std::move(loaded[k++]);
+}
+
+void write_json_file(const std::string& path, const nlohmann::json& j) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(path + ": cannot open for writing");
+    out << j.dump();
+    out.flush();
+    if (!out) throw std::runtime_error(path + ": write failed");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0)
+    throw std::runtime_error(path + ": cannot rename " + tmp + " into place");
+}
+
+nlohmann::json read_json_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot open (missing file?)");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  try {
+    return nlohmann::json::parse(buffer.str());
+  } catch (const nlohmann::json::parse_error& e) {
+    throw std::runtime_error(path + ": not valid JSON (" + e.what() + ")");
+  }
+}
+
+template <typename T>
+void save_weights(const std::string& path, PerceptionNet<T>& net) {
+  write_json_file(path, state_dict_to_json(net.parameters(), net.meta()));
+}
+
+namespace {
+void check_meta(const nlohmann::json& j, const std::string& path) {
+  if (!j.is_object() || !j.contains("meta"))
+    throw std::runtime_error(path + ": no \"meta\" entry (not a PerceptFoam weights file?)");
+  const auto& meta = j.at("meta");
+  if (meta.value("format", "") != "perceptfoam-state-dict")
+    throw std::runtime_error(path + ": meta.format is not \"perceptfoam-state-dict\"");
+  if (meta.value("version", 0) != 1)
+    throw std::runtime_error(path + ": unsupported format version " +
+                             meta.value("version", nlohmann::json()).dump());
+}
+}  // namespace
+
+template <typename T>
+void load_weights(const std::string& path, PerceptionNet<T>& net, const LoadOptions& options) {
+  const nlohmann::json j = read_json_file(path);
+  check_meta(j, path);
+  load_state_dict(j, net.parameters(), path, options.only);
+  const bool encoder_loaded = options.only.empty() || in_scope("encoder.x", options.only);
+  if (options.standardisation && encoder_loaded) {
+    const auto& s = j.at("meta").at("standardisation");
+    const auto mean = s.at("mean").get<std::vector<double>>();
+    const auto std = s.at("std").get<std::vector<double>>();
+    if (static_cast<int>(mean.size()) != net.encoder.taps() || mean.size() != std.size())
+      throw std::runtime_error(path + ": meta.standardisation has " + std::to_string(mean.size()) +
+                               " taps, the net has " + std::to_string(net.encoder.taps()));
+    net.encoder.standardisation.mean =
+        Eigen::Map<const Eigen::VectorXd>(mean.data(), mean.size()).cast<T>();
+    net.encoder.standardisation.std =
+        Eigen::Map<const Eigen::VectorXd>(std.data(), std.size()).cast<T>();
+  }
+}
+
+template <typename T>
+PerceptionNet<T> load_perception_net(const std::string& path) {
+  const nlohmann::json j = read_json_file(path);
+  check_meta(j, path);
+  PerceptionConfig config;
+  try {
+    config = PerceptionConfig::from_json(j.at("meta").at("architecture"));
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(path + ": meta.architecture is incomplete (" + e.what() + ")");
+  }
+  PerceptionNet<T> net(config, 0);
+  load_weights(path, net);
+  return net;
+}
+
+#define PERCEPTFOAM_INSTANTIATE(T)                                                              \
+  template nlohmann::json tensor_to_json(const RowMat<T>&, const std::vector<int>&);            \
+  template void tensor_from_json(const nlohmann::json&, const std::vector<int>&, RowMat<T>&,    \
+                                 const std::string&);                                           \
+  template nlohmann::json state_dict_to_json(const NamedParameters<T>&, const nlohmann::json&); \
+  template void load_state_dict(const nlohmann::json&, const NamedParameters<T>&,               \
+                                const std::string&, const std::vector<std::string>&);           \
+  template void save_weights(const std::string&, PerceptionNet<T>&);                            \
+  template void load_weights(const std::string&, PerceptionNet<T>&, const LoadOptions&);        \
+  template PerceptionNet<T> load_perception_net(const std::string&);
+PERCEPTFOAM_INSTANTIATE(float)
+PERCEPTFOAM_INSTANTIATE(double)
+#undef PERCEPTFOAM_INSTANTIATE
+
+}  // namespace learning

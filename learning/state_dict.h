@@ -1,0 +1,61 @@
+// Weights files in PyTorch's state_dict layout, as JSON:
+//   { "meta": {"format": "perceptfoam-state-dict", "version": 1, "architecture": {...},
+//              "standardisation": {"mean": [...], "std": [...]}},
+//     "encoder.0.weight": {"shape": [16, 1, 10], "data": [row-major values]}, ... }
+// Numbers are written with round-trip precision, so save then load is bit-exact (float and
+// double). Loading checks every tensor and fails with one message that names the file and each
+// missing, unexpected or mis-shaped tensor.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "learning/perception_net.h"
+#include "learning/tensor.h"
+
+namespace learning {
+
+// {"shape": [...], "data": [...]} of a row-major matrix. Throws on NaN/Inf (not JSON).
+template <typename T>
+nlohmann::json tensor_to_json(const RowMat<T>& value, const std::vector<int>& shape);
+// Reads {"shape", "data"} into `value` (resized to the expected shape); `what` names the tensor
+// in error messages.
+template <typename T>
+void tensor_from_json(const nlohmann::json& j, const std::vector<int>& expected_shape,
+                      RowMat<T>& value, const std::string& what);
+
+// A state_dict: one entry per parameter plus "meta".
+template <typename T>
+nlohmann::json state_dict_to_json(const NamedParameters<T>& params, const nlohmann::json& meta);
+
+struct LoadOptions {
+  // Load only tensors whose name starts with one of these prefixes followed by '.' (e.g.
+  // {"encoder", "gru"} to take a pretrained encoder into a perception or policy net); tensors of
+  // the file outside them are ignored. Empty: all tensors, and the file must have exactly the
+  // net's tensors.
+  std::vector<std::string> only;
+  // Take the input standardisation from the file's meta (when the encoder is loaded).
+  bool standardisation = true;
+};
+
+// Loads a state_dict JSON into named parameters. `source` (a file name) prefixes error messages.
+template <typename T>
+void load_state_dict(const nlohmann::json& j, const NamedParameters<T>& params,
+                     const std::string& source, const std::vector<std::string>& only = {});
+
+// The weights file of a PerceptionNet.
+template <typename T>
+void save_weights(const std::string& path, PerceptionNet<T>& net);
+template <typename T>
+void load_weights(const std::string& path, PerceptionNet<T>& net, const LoadOptions& options = {});
+// Builds the net described by the file's meta.architecture (all its heads) and loads it.
+template <typename T>
+PerceptionNet<T> load_perception_net(const std::string& path);
+
+// JSON files: written to "<path>.tmp" then renamed (a crash never leaves half a file);
+// read with errors that name the file.
+void write_json_file(const std::string& path, const nlohmann::json& j);
+nlohmann::json read_json_file(const std::string& path);
+
+}  // namespace learning

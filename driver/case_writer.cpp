@@ -1,2 +1,243 @@
-// Case writer: turns a CaseConfig into a runnable OpenFOAM case (filled in below).
-namespace perceptfoam {}
+#include "driver/case_writer.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <stdexcept>
+
+#include "driver/command_file.hpp"
+#include "driver/manifest.hpp"
+#include "driver/numbers.hpp"
+#include "driver/trajectory.hpp"
+
+namespace perceptfoam {
+namespace fs = std::filesystem;
+
+const std::vector<MeshPreset>& meshPresets() {
+  // Cells: small 9,792; the paper's meshes had 67,352 (coarse) and 89,400 (fine) cells.
+  static const std::vector<MeshPreset> presets = {
+      {"small", 1.0, "CI, demos and the reduced reproduction (~4-6.5 wall-s per time unit)"},
+      {"medium", 1.8, "single-cylinder validation within ~3% of the literature"},
+      {"paperCoarse", 2.62, "close to the paper's coarse mesh (67,352 cells)"},
+      {"paperFine", 3.02, "close to the paper's fine mesh (89,400 cells)"},
+  };
+  return presets;
+}
+
+const MeshPreset& meshPreset(const std::string& name) {
+  for (const MeshPreset& preset : meshPresets()) {
+    if (preset.name == name) return preset;
+  }
+  throw ConfigError("unknown mesh preset '" + name + "' (allowed: small, medium, paperCoarse, paperFine)");
+}
+
+MeshParameters meshParameters(const MeshPreset& preset) {
+  const double f = preset.refinement;
+  auto count = [f](double cellsAtSmall) { return std::max(1, int(std::lround(cellsAtSmall * f))); };
+  MeshParameters mesh{};
+  // Background: uniform box spacing 0.33/f, far-field cells 2.2/f (inlet, sides) and 2.0/f
+  // (outlet); the expansion ratios (last/first cell of a segment) do not depend on f.
+  mesh.nUpstream = count(14);
+  mesh.nBoxX = count(20.0 / 0.33);
+  mesh.nDownstream = count(30);
+  mesh.nLateral = count(14);
+  mesh.nBoxY = count(12.0 / 0.33);
+  mesh.gUpstream = 0.33 / 2.2;
+  mesh.gDownstream = 2.0 / 0.33;
+  mesh.gLateralIn = 0.33 / 2.2;
+  mesh.gLateralOut = 2.2 / 0.33;
+  // Discs: 64 azimuthal x 24 radial cells at f = 1, first wall cell 0.037 D.
+  mesh.nAzimuthalQuarter = count(16);
+  mesh.nRadial = count(24);
+  mesh.radialGrading = 10;
+  return mesh;
+}
+
+double resolveDeltaT(const CaseConfig& config) {
+  if (config.deltaT) return *config.deltaT;
+  // Measured on the small mesh: max Courant ~0.5 at dt = 0.02 (0.1/5). Co ~ dt / h and h ~ 1/f.
+  const double refinement = meshPreset(config.preset).refinement;
+  const double stepsPerSample = config.sampleInterval / 0.02 * refinement * 0.5 / config.maxCourant;
+  const int k = std::max(1, int(std::ceil(stepsPerSample - 1e-9)));
+  return config.sampleInterval / k;
+}
+
+std::vector<MoveCommand> obstacleCommands(const CaseConfig& config) {
+  return obstacleCommandsForCase(config, 0.0, config.endTime, 0.0, config.sampleInterval);
+}
+
+CaseWriterOptions defaultCaseWriterOptions() {
+  CaseWriterOptions options;
+  options.templateDir = fs::path(PERCEPTFOAM_SOURCE_DIR) / "cases" / "twoCylinder";
+  const char* libDir = std::getenv("PERCEPTFOAM_LIB_DIR");
+  options.pluginDir = libDir ? fs::path(libDir) : fs::path(PERCEPTFOAM_PLUGIN_DIR);
+  return options;
+}
+
+namespace {
+
+std::string readText(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + path.string());
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+void writeText(const fs::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out << text;
+  if (!out) throw std::runtime_error("cannot write " + path.string());
+}
+
+// Sets `key value;` in an OpenFOAM dictionary text, keeping the line's comment. The template
+// must already have the key: a missing one means template and writer disagree.
+void setEntry(std::string& dict, const std::string& key, const std::string& value,
+              const fs::path& file) {
+  const std::regex entry("(^|\n)(" + key + ")([ \t]+)[^;\n]*;");
+  std::smatch match;
+  if (!std::regex_search(dict, match, entry)) {
+    throw std::runtime_error(file.string() + ": template has no entry '" + key + "'");
+  }
+  const std::string padding = match[3].str();
+  dict.replace(match.position(0), match.length(0),
+               match[1].str() + key + padding + value + ";");
+}
+
+// Removes the sub-dictionary `name { ... }` (indented as in the template) from a dictionary text.
+void removeBlock(std::string& dict, const std::string& name, const fs::path& file) {
+  const std::string open = "\n    " + name + "\n    {";
+  const std::size_t begin = dict.find(open);
+  const std::size_t end = dict.find("\n    }", begin == std::string::npos ? 0 : begin);
+  if (begin == std::string::npos || end == std::string::npos) {
+    throw std::runtime_error(file.string() + ": template has no block '" + name + "'");
+  }
+  dict.erase(begin, end + 6 - begin);
+}
+
+void removeLinesContaining(std::string& text, const std::string& needle) {
+  std::istringstream in(text);
+  std::string line, kept;
+  while (std::getline(in, line)) {
+    if (line.find(needle) == std::string::npos) kept += line + "\n";
+  }
+  text = kept;
+}
+
+std::string flag(bool value) { return value ? "true" : "false"; }
+
+}  // namespace
+
+nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
+                         const CaseWriterOptions& options) {
+  if (fs::exists(outDir) && !fs::is_empty(outDir)) {
+    if (!options.overwrite) {
+      throw std::runtime_error(outDir.string() +
+                               " exists and is not empty (pass --force to replace it)");
+    }
+    fs::remove_all(outDir);
+  }
+  if (!fs::is_directory(options.templateDir / "system")) {
+    throw std::runtime_error("case template not found: " + options.templateDir.string());
+  }
+  if (!fs::exists(options.pluginDir / "libperceptFoam.so")) {
+    throw std::runtime_error("OpenFOAM plugin not found: " +
+                             (options.pluginDir / "libperceptFoam.so").string() +
+                             " (build the project, or set PERCEPTFOAM_LIB_DIR)");
+  }
+  fs::create_directories(outDir);
+  for (const char* entry : {"0.orig", "constant", "system", "Allrun", "Allclean", "case.foam"}) {
+    fs::copy(options.templateDir / entry, outDir / entry, fs::copy_options::recursive);
+  }
+  fs::remove_all(outDir / "constant" / "polyMesh");
+  fs::create_directories(outDir / "commands");
+
+  const bool twoCylinders = config.geometry == "twoCylinder";
+  const MeshParameters mesh = meshParameters(meshPreset(config.preset));
+  const double deltaT = resolveDeltaT(config);
+
+  // system/caseParameters: every number the dictionaries use.
+  const fs::path parametersFile = outDir / "system" / "caseParameters";
+  std::string parameters = readText(parametersFile);
+  auto set = [&](const std::string& key, const std::string& value) {
+    setEntry(parameters, key, value, parametersFile);
+  };
+  auto setNumber = [&](const std::string& key, double value) { set(key, formatNumber(value)); };
+  set("caseGeometry", config.geometry);
+  set("preset", config.preset);
+  setNumber("nu", 1.0 / config.Re);  // U = D = 1
+  setNumber("agentX", config.spacing);
+  set("tapPatch", twoCylinders ? "agent" : "obstacle");
+  set("otherPatch", twoCylinders ? "obstacle" : "none");
+  setNumber("deltaT", deltaT);
+  setNumber("endTime", config.endTime);
+  setNumber("writeInterval", config.writeInterval);
+  setNumber("sampleInterval", config.sampleInterval);
+  setNumber("nTaps", config.nTaps);
+  setNumber("nCorrectors", config.solver.nCorrectors);
+  setNumber("nOuterCorrectors", config.solver.nOuterCorrectors);
+  setNumber("pTolerance", config.solver.pTolerance);
+  setNumber("obstacleY0", 0.0);
+  setNumber("agentY0", config.agent.y0);
+  set("agentWaitForCommands", flag(config.agent.waitForCommands));
+  setNumber("commandTimeout", config.agent.commandTimeout);
+  setNumber("nUpstream", mesh.nUpstream);
+  setNumber("gUpstream", mesh.gUpstream);
+  setNumber("nBoxX", mesh.nBoxX);
+  setNumber("nDownstream", mesh.nDownstream);
+  setNumber("gDownstream", mesh.gDownstream);
+  setNumber("nLateral", mesh.nLateral);
+  setNumber("gLateralIn", mesh.gLateralIn);
+  setNumber("gLateralOut", mesh.gLateralOut);
+  setNumber("nBoxY", mesh.nBoxY);
+  setNumber("nCellsX", mesh.nCellsX());
+  setNumber("nCellsY", mesh.nCellsY());
+  setNumber("nAzimuthalQuarter", mesh.nAzimuthalQuarter);
+  setNumber("nRadial", mesh.nRadial);
+  setNumber("radialGrading", mesh.radialGrading);
+  writeText(parametersFile, parameters);
+
+  if (!twoCylinders) {
+    const fs::path dynamicMeshDict = outDir / "constant" / "dynamicMeshDict";
+    std::string dict = readText(dynamicMeshDict);
+    removeBlock(dict, "agentZone", dynamicMeshDict);
+    writeText(dynamicMeshDict, dict);
+    const fs::path setFieldsDict = outDir / "system" / "setFieldsDict";
+    std::string fields = readText(setFieldsDict);
+    removeLinesContaining(fields, "agentZone");
+    writeText(setFieldsDict, fields);
+  }
+
+  // Motion: the obstacle's whole trajectory now; the agent's scripted moves (a coupled run's
+  // driver appends more while the solver runs).
+  CommandFileWriter((outDir / "commands" / "obstacle.txt").string()).append(obstacleCommands(config));
+  // A coupled case starts with no agent commands: `driver simulate --live` (or a learner)
+  // sends them one move at a time while the solver waits.
+  CommandFileWriter agentCommands((outDir / "commands" / "agent.txt").string());
+  if (!config.agent.waitForCommands) agentCommands.append(config.agent.commands);
+
+  writeText(outDir / "caseEnvironment",
+            "# Runtime environment of this case (sourced by Allrun), written by driver gen-case.\n"
+            "# Debian's /usr/share/openfoam/etc/bashrc is broken; the solvers need only\n"
+            "# WM_PROJECT_DIR, and the plugin must be on the library path.\n"
+            "export WM_PROJECT_DIR=/usr/share/openfoam\n"
+            ": \"${PERCEPTFOAM_LIB_DIR:=" +
+                fs::absolute(options.pluginDir).lexically_normal().string() +
+                "}\"\n"
+                "export LD_LIBRARY_PATH=\"$PERCEPTFOAM_LIB_DIR:/usr/lib/openmpi-system"
+                "${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}\"\n");
+
+  nlohmann::json description;
+  description["config"] = toJson(config);
+  description["derived"] = {{"deltaT", deltaT},
+                            {"stepsPerSample", std::lround(config.sampleInterval / deltaT)},
+                            {"cells", mesh.totalCells(twoCylinders)},
+                            {"refinement", meshPreset(config.preset).refinement},
+                            {"nu", 1.0 / config.Re}};
+  description["manifest"] = makeManifest(description["config"], config.obstacle.seed, {});
+  writeJsonAtomically(outDir / "perceptfoam.json", description);
+  return description;
+}
+
+}  // namespace perceptfoam

@@ -1,0 +1,66 @@
+// Turns a CaseConfig into a runnable OpenFOAM case folder (`driver gen-case`).
+//
+// The case is a copy of the template cases/twoCylinder/ whose numbers all live in one file,
+// system/caseParameters; the other dictionaries refer to them as $macros. So this writer only
+// computes numbers (mesh resolution of the preset, time step, viscosity) and the motion command
+// files, and a user can still read and edit the case with OpenFOAM's usual tools.
+#pragma once
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "driver/config.hpp"
+
+namespace perceptfoam {
+
+// Resolution of one mesh preset. Every cell size of the small mesh is divided by `refinement`:
+// cell counts scale with refinement^2 (see docs/mesh-presets in the README).
+struct MeshPreset {
+  std::string name;
+  double refinement;
+  std::string purpose;
+};
+const std::vector<MeshPreset>& meshPresets();
+const MeshPreset& meshPreset(const std::string& name);  // throws ConfigError for an unknown name
+
+// Block counts and gradings of the background and disc meshes (the caseParameters entries).
+struct MeshParameters {
+  int nUpstream, nBoxX, nDownstream, nLateral, nBoxY;
+  double gUpstream, gDownstream, gLateralIn, gLateralOut;
+  int nAzimuthalQuarter, nRadial;
+  double radialGrading;
+  int nCellsX() const { return nUpstream + nBoxX + nDownstream; }
+  int nCellsY() const { return 2 * nLateral + nBoxY; }
+  long backgroundCells() const { return long(nCellsX()) * nCellsY(); }
+  long discCells() const { return 4L * nAzimuthalQuarter * nRadial; }
+  long totalCells(bool twoCylinders) const {
+    return backgroundCells() + (twoCylinders ? 2 : 1) * discCells();
+  }
+};
+MeshParameters meshParameters(const MeshPreset& preset);
+
+// The time step: the configured one, or sampleInterval / k with the smallest k that keeps the
+// estimated maximum Courant number below maxCourant. The estimate scales the small mesh's
+// measured Courant number (0.5 at dt 0.02 with the agent moving at the SPEC's top speed) with
+// the refinement.
+double resolveDeltaT(const CaseConfig& config);
+
+// The obstacle's and the agent's commands for [0, endTime], as the case files hold them.
+std::vector<MoveCommand> obstacleCommands(const CaseConfig& config);
+
+struct CaseWriterOptions {
+  std::filesystem::path templateDir;  // default: <source>/cases/twoCylinder
+  std::filesystem::path pluginDir;    // folder holding libperceptFoam.so
+  bool overwrite = false;             // replace an existing case folder
+};
+CaseWriterOptions defaultCaseWriterOptions();
+
+// Writes the case folder `outDir` (created; an existing non-empty folder is an error unless
+// options.overwrite). Also writes outDir/perceptfoam.json: the resolved config and the derived
+// numbers (cells, deltaT), so every run can say what it ran. Returns that JSON.
+nlohmann::json writeCase(const CaseConfig& config, const std::filesystem::path& outDir,
+                         const CaseWriterOptions& options);
+
+}  // namespace perceptfoam

@@ -1,0 +1,168 @@
+#include "driver/openfoam_environment.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "driver/numbers.hpp"
+#include "driver/trajectory.hpp"
+
+namespace perceptfoam {
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double secondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// Runs a shell command line in the case with its runtime environment (caseEnvironment), waits.
+void runInCase(const fs::path& caseDir, const std::string& commandLine, const std::string& logName) {
+  const fs::path log = caseDir / logName;
+  ChildProcess process = ChildProcess::start(
+      {"/bin/sh", "-c", ". ./caseEnvironment && " + commandLine}, caseDir.string(), {}, log.string());
+  const ProcessStatus status = *process.waitFor(-1);
+  if (!status.succeeded()) {
+    throw SolverError(caseDir.string() + ": '" + commandLine + "' " + status.describe() +
+                      "; last lines of " + log.string() + ":\n" + tailOfFile(log.string(), 25));
+  }
+}
+
+}  // namespace
+
+CaseInfo readCaseInfo(const fs::path& caseDir) {
+  const fs::path file = caseDir / "perceptfoam.json";
+  std::ifstream in(file);
+  if (!in) {
+    throw std::runtime_error(file.string() +
+                             ": not found; is this a case folder written by `driver gen-case`?");
+  }
+  const nlohmann::json description = nlohmann::json::parse(in);
+  CaseInfo info;
+  const nlohmann::json& config = description.at("config");
+  info.sampleInterval = config.at("sampleInterval").get<double>();
+  info.endTime = config.at("endTime").get<double>();
+  info.nTaps = config.at("nTaps").get<int>();
+  info.agentWaitsForCommands = config.at("agent").at("waitForCommands").get<bool>();
+  info.agentY0 = config.at("agent").at("y0").get<double>();
+  info.deltaT = description.at("derived").at("deltaT").get<double>();
+  info.cells = description.at("derived").at("cells").get<long>();
+  return info;
+}
+
+double latestWrittenTime(const fs::path& caseDir) {
+  // A time folder is a number-named folder holding the fields (0 holds the initial ones).
+  double latest = 0.0;
+  for (const fs::directory_entry& entry : fs::directory_iterator(caseDir)) {
+    if (!entry.is_directory()) continue;
+    const std::optional<double> t = parseDouble(entry.path().filename().string());
+    if (t && std::isfinite(*t) && fs::exists(entry.path() / "U") && *t > latest) latest = *t;
+  }
+  return latest;
+}
+
+void meshCase(const fs::path& caseDir) {
+  if (fs::exists(caseDir / "constant" / "polyMesh" / "owner")) return;
+  runInCase(caseDir, "./Allrun mesh", "log.Allrun.mesh");
+}
+
+std::unique_ptr<ChildProcess> startSolver(const fs::path& caseDir, const SolverRunOptions& options) {
+  const fs::path log = caseDir / options.logName;
+  return std::make_unique<ChildProcess>(ChildProcess::start(
+      {"/bin/sh", "-c", ". ./caseEnvironment && exec overPimpleDyMFoam"}, caseDir.string(), {},
+      log.string()));
+}
+
+OpenFoamEnvironment::OpenFoamEnvironment(fs::path caseDir, SolverRunOptions options)
+    : caseDir_(std::move(caseDir)), options_(std::move(options)), info_(readCaseInfo(caseDir_)) {
+  if (!info_.agentWaitsForCommands) {
+    throw std::runtime_error(caseDir_.string() +
+                             ": the case was not generated for coupling; set agent.waitForCommands "
+                             "true in its config so the solver waits for each command");
+  }
+}
+
+OpenFoamEnvironment::~OpenFoamEnvironment() { close(); }
+
+std::vector<Sample> OpenFoamEnvironment::reset() {
+  close();
+  meshCase(caseDir_);
+  const fs::path samplesDir = caseDir_ / "postProcessing" / options_.sampleFunction;
+  commands_ = std::make_unique<CommandFileWriter>((caseDir_ / "commands" / "agent.txt").string());
+
+  // A resumed case continues from its last written time; moves already in the command file
+  // beyond it are replayed by the solver, so the environment's time is the commanded horizon.
+  const double restartTime = latestWrittenTime(caseDir_);
+  time_ = restartTime;
+  agentY_ = info_.agentY0;
+  if (const std::optional<MoveCommand>& last = commands_->lastCommand()) {
+    agentY_ = last->yTarget;
+    time_ = std::max(time_, last->tEnd);
+  }
+
+  // Samples already on disk (earlier runs) are not this run's: skip them. The tail also skips
+  // the restarted solver's recomputation of any of them.
+  tail_ = std::make_unique<SampleTail>(samplesDir.string());
+  tail_->poll();
+  solver_ = startSolver(caseDir_, options_);
+  if (time_ > restartTime) return waitForSamples(time_);
+  return {};
+}
+
+std::vector<Sample> OpenFoamEnvironment::step(const AgentMove& move) {
+  if (!solver_) throw std::logic_error("OpenFoamEnvironment::step before reset()");
+  const double interval = info_.sampleInterval;
+  const long steps = std::max(1L, std::lround(std::ceil(move.duration / interval - 1e-9)));
+  const MoveCommand command{time_, quantizeTime(time_ + steps * interval, interval), move.yTarget};
+  commands_->append(command);
+  std::vector<Sample> samples = waitForSamples(command.tEnd);
+  time_ = command.tEnd;
+  agentY_ = move.yTarget;
+  return samples;
+}
+
+std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
+  const Clock::time_point start = Clock::now();
+  Clock::time_point lastProgress = start;
+  const long untilIndex = std::lround(untilTime / info_.sampleInterval);
+  std::vector<Sample> samples;
+  while (true) {
+    std::vector<Sample> fresh = tail_->poll();
+    if (!fresh.empty()) lastProgress = Clock::now();
+    for (Sample& sample : fresh) samples.push_back(std::move(sample));
+    if (tail_->lastIndex() && *tail_->lastIndex() >= untilIndex) break;
+    const ProcessStatus status = solver_->poll();
+    if (!status.running()) {
+      const fs::path log = caseDir_ / options_.logName;
+      solver_.reset();
+      throw SolverError("solver in " + caseDir_.string() + " " + status.describe() +
+                        " before t = " + formatNumber(untilTime) + "; last lines of " +
+                        log.string() + ":\n" + tailOfFile(log.string(), 30));
+    }
+    if (secondsSince(lastProgress) > options_.stallTimeout) {
+      solver_->terminate();
+      solver_.reset();
+      const fs::path log = caseDir_ / options_.logName;
+      throw SolverError("solver in " + caseDir_.string() + " produced no sample for " +
+                        formatNumber(options_.stallTimeout) +
+                        " wall seconds (hung?) and was stopped; last lines of " + log.string() +
+                        ":\n" + tailOfFile(log.string(), 30));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  solverWaitSeconds_ += secondsSince(start);
+  return samples;
+}
+
+void OpenFoamEnvironment::close() {
+  if (solver_) {
+    solver_->terminate();
+    solver_.reset();
+  }
+}
+
+}  // namespace perceptfoam

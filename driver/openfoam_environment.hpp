@@ -1,0 +1,91 @@
+// The fluid environment on the real solver: overPimpleDyMFoam running continuously on a case
+// written by `driver gen-case`, coupled through files (docs/formats.md):
+//   driver -> solver   commands/agent.txt        one line appended per move
+//   solver -> driver   postProcessing/agentTaps/<t0>/samples.dat, one line per 0.1 time units
+// The solver never runs past the last commanded time (the case has agent.waitForCommands
+// true), so the driver can read the samples of a finished move and choose the next one
+// without restarting anything.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "driver/command_file.hpp"
+#include "driver/environment.hpp"
+#include "driver/process.hpp"
+#include "driver/sample_file.hpp"
+
+namespace perceptfoam {
+
+// A solver that died, hung or could not start; the message carries the tail of its log.
+class SolverError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct SolverRunOptions {
+  double stallTimeout = 300.0;        // wall seconds without a new sample before "hung"
+  std::string logName = "log.overPimpleDyMFoam";
+  std::string sampleFunction = "agentTaps";  // the pressureTaps function object's name
+};
+
+// Meshes the case if it has no mesh yet (Allrun mesh). Throws SolverError with the log's tail.
+void meshCase(const std::filesystem::path& caseDir);
+
+// Latest written time of a case (0 when none), i.e. where a restart continues.
+double latestWrittenTime(const std::filesystem::path& caseDir);
+
+// Starts overPimpleDyMFoam in the case (continuing from its latest written time), with the
+// case's runtime environment; output appended to the log.
+std::unique_ptr<ChildProcess> startSolver(const std::filesystem::path& caseDir,
+                                          const SolverRunOptions& options);
+
+// The case's sample interval and other numbers, read from its perceptfoam.json.
+struct CaseInfo {
+  double sampleInterval = 0.1;
+  double endTime = 0.0;
+  double deltaT = 0.0;
+  long cells = 0;
+  int nTaps = 200;
+  bool agentWaitsForCommands = false;
+  double agentY0 = 0.0;
+};
+CaseInfo readCaseInfo(const std::filesystem::path& caseDir);
+
+class OpenFoamEnvironment : public FluidEnvironment {
+ public:
+  OpenFoamEnvironment(std::filesystem::path caseDir, SolverRunOptions options = {});
+  ~OpenFoamEnvironment() override;
+
+  std::vector<Sample> reset() override;
+  std::vector<Sample> step(const AgentMove& move) override;
+  double time() const override { return time_; }
+  double agentY() const override { return agentY_; }
+  void close() override;
+
+  // Process id of the running solver (-1 when none), for fault-injection tests.
+  int solverPid() const { return solver_ ? solver_->pid() : -1; }
+
+  // Wall seconds spent waiting for the solver in step() (the rest is the caller's).
+  double solverWaitSeconds() const { return solverWaitSeconds_; }
+
+ private:
+  // Reads new samples until one at `untilTime` arrives; throws SolverError if the solver exits
+  // or stalls first.
+  std::vector<Sample> waitForSamples(double untilTime);
+
+  std::filesystem::path caseDir_;
+  SolverRunOptions options_;
+  CaseInfo info_;
+  std::unique_ptr<ChildProcess> solver_;
+  std::unique_ptr<SampleTail> tail_;
+  std::unique_ptr<CommandFileWriter> commands_;
+  double time_ = 0.0;
+  double agentY_ = 0.0;
+  double solverWaitSeconds_ = 0.0;
+};
+
+}  // namespace perceptfoam

@@ -1,0 +1,33 @@
+// `driver simulate`: run a generated case to its endTime and write what the taps sampled.
+//
+// Resumable: a run that is killed restarts from OpenFOAM's last written time (the case has
+// startFrom latestTime) and the samples of all runs are merged by sample index, so the data file
+// has no gap and no duplicate. Progress (simulated time, wall time, ETA) goes to stderr and, one
+// JSON object per line, to CASE/progress.jsonl.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "driver/openfoam_environment.hpp"
+
+namespace perceptfoam {
+
+struct SimulateOptions {
+  std::string output;                    // data file; default CASE/samples.h5
+  bool live = false;                     // feed the agent's moves one by one (coupling)
+  SolverRunOptions run;
+  std::vector<std::string> commandLine;  // for the manifest
+};
+
+struct SimulateResult {
+  std::filesystem::path dataFile;
+  std::size_t samples = 0;
+  double wallSeconds = 0.0;
+  double simulatedTime = 0.0;  // simulated in this call (not counting earlier runs)
+};
+
+SimulateResult simulateCase(const std::filesystem::path& caseDir, const SimulateOptions& options);
+
+}  // namespace perceptfoam

@@ -1,0 +1,337 @@
+// Short runs of the real solver (overPimpleDyMFoam) on the small preset: sampling, commanded
+// motion, coupling and failure handling of the fluid environment.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <numeric>
+#include <thread>
+
+#include "driver/command_file.hpp"
+#include "driver/openfoam_environment.hpp"
+#include "driver/process.hpp"
+#include "driver/sample_file.hpp"
+#include "driver/simulate.hpp"
+#include "driver/trajectory.hpp"
+#include "solver_test_support.hpp"
+
+namespace perceptfoam {
+namespace {
+namespace fs = std::filesystem;
+using testing::configFrom;
+using testing::writeTestCase;
+
+MergedSamples samplesOf(const fs::path& caseDir) {
+  return readMergedSamples((caseDir / "postProcessing" / "agentTaps").string());
+}
+
+std::string readAll(const fs::path& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// Adds OpenFOAM's own forceCoeffs function object for a patch to the case's controlDict, as an
+// independent check of the force coefficients the pressureTaps function object records.
+void addForceCoeffs(const fs::path& caseDir, const std::string& patch, const std::string& cofR) {
+  const fs::path controlDict = caseDir / "system" / "controlDict";
+  std::string text = readAll(controlDict);
+  const std::string entry = "functions\n{\n    coeffs_" + patch +
+                            "\n    {\n        type forceCoeffs; libs (\"libforces.so\"); patches (" +
+                            patch +
+                            "); rho rhoInf; rhoInf 1; magUInf 1; lRef 1; Aref 1; CofR " + cofR +
+                            "; liftDir (0 1 0); dragDir (1 0 0); pitchAxis (0 0 1);\n"
+                            "        writeControl timeStep; writeInterval 1;\n    }\n";
+  text.replace(text.find("functions\n{\n"), 12, entry);
+  std::ofstream(controlDict) << text;
+}
+
+// forceCoeffs' coefficient.dat as time -> (Cd, Cl).
+std::map<long long, std::pair<double, double>> forceCoeffsAtSamples(const fs::path& caseDir,
+                                                                    const std::string& patch) {
+  std::ifstream in(caseDir / "postProcessing" / ("coeffs_" + patch) / "0" / "coefficient.dat");
+  std::map<long long, std::pair<double, double>> byIndex;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream fields(line);
+    double t, cd, cs, cl;
+    fields >> t >> cd >> cs >> cl;
+    const double k = t / 0.1;
+    if (std::abs(k - std::round(k)) < 1e-6) byIndex[std::llround(k)] = {cd, cl};
+  }
+  return byIndex;
+}
+
+// The agent following scripted moves (written into its command file by gen-case) while the
+// obstacle makes its start-up kick: sample times, tap count, positions against the commanded
+// half-cosine trajectories, and the force coefficients against OpenFOAM's forceCoeffs.
+TEST(TwoCylinderRun, SamplesEveryTenthAndFollowsCommandedMoves) {
+  const CaseConfig config = configFrom(R"({
+    "endTime": 3, "writeInterval": 1,
+    "agent": { "commands": [[0.5, 1.5, 0.5], [2.0, 2.6, -0.2]] } })");
+  const fs::path caseDir = writeTestCase(config);
+  addForceCoeffs(caseDir, "agent", "(6 0 0)");
+  addForceCoeffs(caseDir, "obstacle", "(0 0 0)");
+  const SimulateResult result = simulateCase(caseDir, {});
+
+  const MergedSamples merged = samplesOf(caseDir);
+  ASSERT_EQ(merged.samples.size(), 30u);
+  EXPECT_EQ(result.samples, 30u);
+  EXPECT_TRUE(merged.gaps.empty());
+  EXPECT_EQ(merged.header.nTaps, 200);
+
+  const HalfCosineTrajectory agent(config.agent.commands, 0.0);
+  const HalfCosineTrajectory obstacle(obstacleCommands(config), 0.0);
+  const auto agentForces = forceCoeffsAtSamples(caseDir, "agent");
+  const auto obstacleForces = forceCoeffsAtSamples(caseDir, "obstacle");
+  for (std::size_t i = 0; i < merged.samples.size(); ++i) {
+    const Sample& s = merged.samples[i];
+    EXPECT_NEAR(s.time, 0.1 * double(i + 1), 1e-9);
+    ASSERT_EQ(s.p.size(), 200u);
+    EXPECT_NEAR(s.agentY, agent.position(s.time), 1e-9) << "t = " << s.time;
+    EXPECT_NEAR(s.obstacleY, obstacle.position(s.time), 1e-9) << "t = " << s.time;
+    const long long k = std::llround(s.time / 0.1);
+    ASSERT_TRUE(agentForces.count(k)) << "forceCoeffs has no value at t = " << s.time;
+    EXPECT_NEAR(s.agentCd, agentForces.at(k).first, 1e-6 * std::abs(agentForces.at(k).first));
+    EXPECT_NEAR(s.agentCl, agentForces.at(k).second, 1e-6);
+    EXPECT_NEAR(s.obstacleCd, obstacleForces.at(k).first, 1e-6 * std::abs(obstacleForces.at(k).first));
+    EXPECT_NEAR(s.obstacleCl, obstacleForces.at(k).second, 1e-6);
+  }
+  // End of each move is the target; the hold between moves keeps y fixed.
+  EXPECT_NEAR(merged.samples[14].agentY, 0.5, 1e-9);                    // t = 1.5
+  for (int i = 14; i <= 19; ++i) EXPECT_NEAR(merged.samples[i].agentY, 0.5, 1e-9);
+  EXPECT_NEAR(merged.samples[25].agentY, -0.2, 1e-9);                   // t = 2.6
+  EXPECT_NEAR(merged.samples[29].agentY, -0.2, 1e-9);                   // held to the end
+  // Half-cosine: halfway through the first move the agent is halfway, moving fastest.
+  EXPECT_NEAR(merged.samples[9].agentY, 0.25, 1e-9);                    // t = 1.0
+
+  EXPECT_TRUE(fs::exists(result.dataFile));
+  EXPECT_TRUE(fs::exists(result.dataFile.string() + ".manifest.json"));
+}
+
+// A run killed mid-way and started again continues from the last written time: the merged
+// samples have no gap and no duplicate and equal those of an uninterrupted run.
+TEST(TwoCylinderRun, ResumeAfterKillContinuesWithoutGapOrDuplicate) {
+  const std::string configText = R"({ "endTime": 2.5, "writeInterval": 1,
+    "agent": { "commands": [[0.2, 1.8, 0.6]] } })";
+  const CaseConfig config = configFrom(configText);
+
+  // Reference: uninterrupted.
+  const fs::path reference = testing::testCaseDir().string() + ".reference";
+  fs::remove_all(reference);
+  writeCase(config, reference, defaultCaseWriterOptions());
+  simulateCase(reference, {});
+  const MergedSamples expected = samplesOf(reference);
+  ASSERT_EQ(expected.samples.size(), 25u);
+
+  // Interrupted: the driver (and with it the solver) is killed after t = 1.5.
+  const fs::path caseDir = writeTestCase(config);
+  ChildProcess driver = ChildProcess::start(
+      {PERCEPTFOAM_DRIVER_EXECUTABLE, "simulate", "--case", caseDir.string()}, caseDir.string(), {},
+      (caseDir / "log.driver").string());
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(5);
+  while (true) {
+    const MergedSamples sofar = samplesOf(caseDir);
+    if (!sofar.samples.empty() && sofar.samples.back().time > 1.55) break;
+    ASSERT_TRUE(driver.poll().running()) << tailOfFile((caseDir / "log.driver").string(), 20);
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  driver.signalGroup(SIGKILL);
+  driver.waitFor(-1);
+  EXPECT_NEAR(latestWrittenTime(caseDir), 1.0, 1e-12);
+
+  simulateCase(caseDir, {});
+  const MergedSamples resumed = samplesOf(caseDir);
+  EXPECT_GE(resumed.files.size(), 2u);  // samples of the killed run and of the restart
+  ASSERT_EQ(resumed.samples.size(), expected.samples.size());
+  EXPECT_TRUE(resumed.gaps.empty());
+  for (std::size_t i = 0; i < expected.samples.size(); ++i) {
+    const Sample& a = expected.samples[i];
+    const Sample& b = resumed.samples[i];
+    EXPECT_NEAR(a.time, b.time, 1e-12);
+    EXPECT_NEAR(a.agentY, b.agentY, 1e-12);
+    EXPECT_NEAR(a.agentCd, b.agentCd, 1e-6) << "t = " << a.time;
+    for (std::size_t tap = 0; tap < a.p.size(); tap += 20) {
+      EXPECT_NEAR(a.p[tap], b.p[tap], 1e-6) << "t = " << a.time << " tap " << tap;
+    }
+  }
+}
+
+// Tap geometry: on a single fixed cylinder (no kick, so the early flow is symmetric) the
+// time-mean pressure peaks at tap 0, the upstream stagnation point, with Cp near 1, and is
+// symmetric about the stream axis (tap i mirrors tap 200 - i).
+TEST(SingleCylinderRun, StagnationAtTapZeroAndSymmetricAboutTheAxis) {
+  const CaseConfig config = configFrom(R"({ "geometry": "singleCylinder", "endTime": 4,
+    "writeInterval": 4, "startupKick": { "enabled": false } })");
+  const fs::path caseDir = writeTestCase(config);
+  simulateCase(caseDir, {});
+  const MergedSamples merged = samplesOf(caseDir);
+  ASSERT_EQ(merged.samples.size(), 40u);
+  std::vector<double> mean(200, 0.0);
+  int n = 0;
+  for (const Sample& s : merged.samples) {
+    if (s.time < 2.0 - 1e-9) continue;  // impulsive start-up
+    EXPECT_TRUE(std::isnan(s.obstacleCd));
+    for (int i = 0; i < 200; ++i) mean[i] += s.p[i];
+    ++n;
+  }
+  for (double& m : mean) m /= n;
+  const auto [minIt, maxIt] = std::minmax_element(mean.begin(), mean.end());
+  EXPECT_EQ(maxIt - mean.begin(), 0) << "pressure maximum not at the stagnation tap";
+  // Cp = (p - p_inf) / (0.5 U^2); the outlet holds p = 0, so p_inf is small but not zero:
+  // p(0) alone is within a broad band round the stagnation value 0.5.
+  EXPECT_GT(2 * mean[0], 0.9);
+  EXPECT_LT(2 * mean[0], 1.3);
+  const double range = *maxIt - *minIt;
+  for (int i = 1; i < 100; ++i) {
+    EXPECT_NEAR(mean[i], mean[200 - i], 1e-3 * range) << "tap " << i;
+  }
+  // The rear (tap 100) sits in the wake, far below the stagnation pressure.
+  EXPECT_LT(mean[100], mean[0] - 0.5 * range);
+}
+
+// ---- commanded motion: bad input --------------------------------------------------------------
+
+TEST(CommandedMotion, InvalidCommandStopsTheSolverNamingFileAndLine) {
+  const fs::path caseDir = writeTestCase(configFrom(R"({ "endTime": 1 })"));
+  std::ofstream(caseDir / "commands" / "agent.txt", std::ios::app) << "0 0.2 0.8 1.5\n";
+  try {
+    simulateCase(caseDir, {});
+    FAIL() << "a command with yTarget 1.5 was accepted";
+  } catch (const SolverError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("agent.txt:3"), std::string::npos) << message;
+    EXPECT_NE(message.find("yTarget out of the allowed range"), std::string::npos) << message;
+  }
+}
+
+TEST(CommandedMotion, MissingCommandFileFailsClearly) {
+  const fs::path caseDir = writeTestCase(configFrom(R"({ "endTime": 1 })"));
+  fs::remove(caseDir / "commands" / "obstacle.txt");
+  try {
+    simulateCase(caseDir, {});
+    FAIL() << "the run started without its obstacle command file";
+  } catch (const SolverError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("obstacle.txt\" does not exist"), std::string::npos) << message;
+  }
+}
+
+// ---- coupling ---------------------------------------------------------------------------------
+
+CaseConfig coupledConfig(double commandTimeout = 120) {
+  return configFrom(R"({ "endTime": 100, "writeInterval": 100,
+    "agent": { "waitForCommands": true, "commandTimeout": )" +
+                    std::to_string(commandTimeout) + " } }");
+}
+
+TEST(Coupling, LiveMovesReachTheirTargetsWithoutRestart) {
+  const fs::path caseDir = writeTestCase(coupledConfig());
+  SolverRunOptions options;
+  options.stallTimeout = 120;
+  OpenFoamEnvironment environment(caseDir, options);
+  EXPECT_TRUE(environment.reset().empty());
+
+  const std::vector<Sample> first = environment.step({0.5, 1.0});
+  ASSERT_EQ(first.size(), 10u);
+  EXPECT_NEAR(first.front().time, 0.1, 1e-9);
+  EXPECT_NEAR(first.back().time, 1.0, 1e-9);
+  EXPECT_NEAR(first.back().agentY, 0.5, 1e-9);
+  EXPECT_NEAR(first[4].agentY, 0.25, 1e-9);  // t = 0.5, halfway
+
+  // 0.75 rounds up to 0.8: moves end on sample times.
+  const std::vector<Sample> second = environment.step({-0.3, 0.75});
+  ASSERT_EQ(second.size(), 8u);
+  EXPECT_NEAR(second.back().time, 1.8, 1e-9);
+  EXPECT_NEAR(second.back().agentY, -0.3, 1e-9);
+  EXPECT_NEAR(environment.time(), 1.8, 1e-9);
+  EXPECT_DOUBLE_EQ(environment.agentY(), -0.3);
+  environment.close();
+
+  // The solver waited at the end of the first move instead of running past it.
+  EXPECT_NE(readAll(caseDir / "log.overPimpleDyMFoam").find("commandedMotion: waiting for a command"),
+            std::string::npos);
+}
+
+TEST(Coupling, SolverWaitingForACommandThatNeverComesTimesOut) {
+  const fs::path caseDir = writeTestCase(coupledConfig(/*commandTimeout=*/2));
+  OpenFoamEnvironment environment(caseDir);
+  environment.reset();
+  environment.step({0.2, 0.5});
+  std::this_thread::sleep_for(std::chrono::seconds(4));  // no next command: the solver gives up
+  try {
+    environment.step({0.0, 0.5});
+    FAIL() << "the solver did not time out";
+  } catch (const SolverError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("no command covers t = "), std::string::npos) << message;
+    EXPECT_NE(message.find("commandTimeout"), std::string::npos) << message;
+  }
+}
+
+TEST(Coupling, KilledSolverIsReportedWithItsLog) {
+  const fs::path caseDir = writeTestCase(coupledConfig());
+  OpenFoamEnvironment environment(caseDir);
+  environment.reset();
+  environment.step({0.2, 0.3});
+  ASSERT_GT(environment.solverPid(), 0);
+  ::kill(environment.solverPid(), SIGKILL);
+  try {
+    environment.step({0.0, 0.5});
+    FAIL() << "a killed solver went unnoticed";
+  } catch (const SolverError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("signal 9"), std::string::npos) << message;
+    EXPECT_NE(message.find("log.overPimpleDyMFoam"), std::string::npos) << message;
+  }
+}
+
+TEST(Coupling, HungSolverIsStoppedAfterTheStallTimeout) {
+  const fs::path caseDir = writeTestCase(coupledConfig());
+  SolverRunOptions options;
+  options.stallTimeout = 3;
+  OpenFoamEnvironment environment(caseDir, options);
+  environment.reset();
+  environment.step({0.2, 0.3});
+  ::kill(environment.solverPid(), SIGSTOP);
+  try {
+    environment.step({0.0, 0.5});
+    FAIL() << "a stopped solver went unnoticed";
+  } catch (const SolverError& e) {
+    EXPECT_NE(std::string(e.what()).find("hung?"), std::string::npos) << e.what();
+  }
+}
+
+// ---- gen-case -------------------------------------------------------------------------------
+
+// Every dictionary gen-case writes parses with OpenFOAM's own reader, for both geometries.
+TEST(GenCase, GeneratedDictionariesParseWithFoamDictionary) {
+  for (const char* geometry : {"twoCylinder", "singleCylinder"}) {
+    const fs::path caseDir = testing::testCaseDir().string() + "." + geometry;
+    fs::remove_all(caseDir);
+    writeCase(configFrom(std::string(R"({ "geometry": ")") + geometry + "\" }"), caseDir,
+              defaultCaseWriterOptions());
+    for (const char* dict :
+         {"system/controlDict", "system/fvSchemes", "system/fvSolution", "system/blockMeshDict",
+          "system/blockMeshDict.obstacleDisc", "system/blockMeshDict.agentDisc",
+          "system/createPatchDict", "system/setFieldsDict", "system/caseParameters",
+          "constant/dynamicMeshDict", "constant/transportProperties", "0.orig/U", "0.orig/p",
+          "0.orig/pointDisplacement", "0.orig/zoneID"}) {
+      ChildProcess check = ChildProcess::start(
+          {"/bin/sh", "-c", ". ./caseEnvironment && foamDictionary -expand " + std::string(dict)},
+          caseDir.string(), {}, (caseDir / "log.foamDictionary").string());
+      const ProcessStatus status = *check.waitFor(-1);
+      EXPECT_TRUE(status.succeeded())
+          << geometry << " " << dict << ": " << tailOfFile((caseDir / "log.foamDictionary").string(), 10);
+    }
+    const std::string dynamicMeshDict = readAll(caseDir / "constant" / "dynamicMeshDict");
+    EXPECT_EQ(dynamicMeshDict.find("agentZone") != std::string::npos,
+              std::string(geometry) == "twoCylinder");
+  }
+}
+
+}  // namespace
+}  // namespace perceptfoam

@@ -415,13 +415,6 @@ class Reader {
   const std::string& source_;
 };
 
-// n * quantum, printed cleanly: 51 * 0.1 is 5.1000000000000005 but 51 / 10 is 5.1.
-double multipleOf(double n, double quantum) {
-  double inverse = 1.0 / quantum;
-  if (std::fabs(inverse - std::round(inverse)) < 1e-9 * inverse) return n / std::round(inverse);
-  return n * quantum;
-}
-
 void checkCrossFields(const CaseConfig& c, const Reader& reader) {
   if (c.deltaT) {
     double dt = *c.deltaT;
@@ -447,8 +440,9 @@ void checkCrossFields(const CaseConfig& c, const Reader& reader) {
   double m = std::round(writes);
   if (m < 1 || std::fabs(writes - m) > 1e-9 * writes) {
     double below = std::max(1.0, std::floor(writes)), above = std::max(1.0, std::ceil(writes));
-    std::string nearest = formatNumber(multipleOf(below, c.sampleInterval));
-    if (above != below) nearest += ", " + formatNumber(multipleOf(above, c.sampleInterval));
+    std::string nearest = formatNumber(gridTime((long long)below, c.sampleInterval));
+    if (above != below)
+      nearest += ", " + formatNumber(gridTime((long long)above, c.sampleInterval));
     reader.fail("field 'writeInterval' = " + formatNumber(c.writeInterval) +
                 " is not a multiple of sampleInterval = " + formatNumber(c.sampleInterval) +
                 " (restarts must fall on sample times); nearest valid values: " + nearest);

@@ -40,6 +40,15 @@ std::optional<unsigned long long> parseUnsigned(std::string_view text) {
   return value;
 }
 
+double gridTime(long long index, double quantum) {
+  double inverse = 1.0 / quantum;
+  double perUnit = std::round(inverse);
+  if (perUnit >= 1 && std::fabs(inverse - perUnit) < 1e-9 * inverse) {
+    return double(index) / perUnit;
+  }
+  return double(index) * quantum;
+}
+
 bool Interval::contains(double x) const {
   if (std::isnan(x)) return false;
   bool aboveLo = loOpen ? x > lo : x >= lo;

@@ -22,6 +22,10 @@ std::optional<double> parseDouble(std::string_view text);
 // Parses the whole of `text` as a non-negative decimal integer. nullopt on failure or overflow.
 std::optional<unsigned long long> parseUnsigned(std::string_view text);
 
+// index * quantum, computed as index / (1/quantum) when 1/quantum is an integer, so that
+// 3 * 0.1 gives 0.3 and not 0.30000000000000004. Times on a sampling or command grid use this.
+double gridTime(long long index, double quantum);
+
 // The interval "[lo, hi]", "(lo, hi]", "> lo", ... as printed in error messages and docs.
 struct Interval {
   double lo;

@@ -34,13 +34,8 @@ class TimeGrid {
     if (!(quantum > 0) || !std::isfinite(quantum)) {
       throw std::invalid_argument("time quantum must be > 0, got " + formatNumber(quantum));
     }
-    double inverse = 1.0 / quantum;
-    perUnit_ = std::round(inverse);
-    exactInverse_ = perUnit_ >= 1 && std::fabs(inverse - perUnit_) < 1e-9 * inverse;
   }
-  double time(long long tick) const {
-    return exactInverse_ ? double(tick) / perUnit_ : double(tick) * quantum_;
-  }
+  double time(long long tick) const { return gridTime(tick, quantum_); }
   long long nearest(double t) const { return std::llround(t / quantum_); }
   long long up(double t) const { return (long long)std::ceil(t / quantum_ - 1e-9); }
   // Duration in ticks, rounded up, at least one tick.
@@ -48,8 +43,6 @@ class TimeGrid {
 
  private:
   double quantum_;
-  double perUnit_ = 0;
-  bool exactInverse_ = false;
 };
 
 void checkArguments(double tBegin, double tEnd, double yStart) {

@@ -3,6 +3,8 @@ add_executable(driver_unit_tests
   config_test.cpp
   trajectory_test.cpp
   command_file_test.cpp
+  sample_file_test.cpp
+  process_test.cpp
 )
 target_link_libraries(driver_unit_tests PRIVATE driver_core GTest::gtest_main)
 target_compile_definitions(driver_unit_tests PRIVATE

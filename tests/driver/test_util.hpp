@@ -31,7 +31,7 @@ class TempFolder {
   TempFolder() {
     std::string pattern = ::testing::TempDir() + "/perceptfoam_test_XXXXXX";
     if (::mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    path_ = pattern;
+    path_ = std::filesystem::canonical(pattern).string();
   }
   ~TempFolder() {
     std::error_code ignored;

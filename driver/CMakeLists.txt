@@ -3,6 +3,7 @@ find_package(HDF5 REQUIRED COMPONENTS C)
 
 # Everything of the driver except main(), so the tests link the same code the executable runs.
 add_library(driver_core STATIC
+  manifest.cpp
   dataset.cpp
   process.cpp
   sample_file.cpp

@@ -185,6 +185,12 @@ void writeDataSet(const std::string& path, const DataSet& data) {
   syncPath(parentFolder(path));
 }
 
+void writeDataSet(const std::string& path, const std::vector<Sample>& samples,
+                  const nlohmann::json& manifest) {
+  std::size_t nTaps = samples.empty() ? 0 : samples.front().p.size();
+  writeDataSet(path, dataSetFromSamples(samples, nTaps, manifest));
+}
+
 DataSet readDataSet(const std::string& path) {
   silenceHdf5();
   std::error_code ignored;

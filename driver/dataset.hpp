@@ -52,6 +52,11 @@ DataSet dataSetFromSamples(const std::vector<Sample>& samples, std::size_t nTaps
 // the columns have inconsistent lengths or anything fails (e.g. no space left on the device).
 void writeDataSet(const std::string& path, const DataSet& data);
 
+// Convenience: dataSetFromSamples (nTaps from the first sample, 0 when there are none), then
+// writeDataSet.
+void writeDataSet(const std::string& path, const std::vector<Sample>& samples,
+                  const nlohmann::json& manifest);
+
 // Reads a file written by writeDataSet (or by anyone following the layout above). Throws
 // DataSetError naming the file and the missing or mis-shaped dataset, e.g.
 //   "train.h5: missing dataset 'agent_cd'"

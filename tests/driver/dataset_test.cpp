@@ -176,3 +176,19 @@ TEST(DataSet, WriterRejectsInconsistentColumnsAndReportsFailures) {
 
 }  // namespace
 }  // namespace perceptfoam
+
+namespace perceptfoam {
+namespace {
+
+TEST(DataSet, SamplesOverloadInfersTheTapCount) {
+  TempFolder folder;
+  std::string path = folder.file("s.h5");
+  writeDataSet(path, makeSamples(5, 12), {{"k", 1}});
+  DataSet read = readDataSet(path);
+  EXPECT_EQ(read.size(), 5u);
+  EXPECT_EQ(read.nTaps, 12u);
+  EXPECT_EQ(read.manifest["k"], 1);
+}
+
+}  // namespace
+}  // namespace perceptfoam

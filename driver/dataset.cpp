@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <mutex>
 
 #include "driver/file_util.hpp"
 
@@ -34,6 +35,13 @@ class Handle {
   hid_t id_;
   Closer closer_;
 };
+
+// Debian's serial libhdf5 is not thread-safe: every use of the library in this file holds this
+// lock, so data sets may be written from several runner threads (--jobs) at once.
+std::mutex& hdf5Mutex() {
+  static std::mutex mutex;
+  return mutex;
+}
 
 // HDF5 prints its error stack to stderr by default; we report errors ourselves, with the text
 // of the innermost HDF5 message.
@@ -156,6 +164,7 @@ DataSet dataSetFromSamples(const std::vector<Sample>& samples, std::size_t nTaps
 }
 
 void writeDataSet(const std::string& path, const DataSet& data) {
+  std::lock_guard<std::mutex> lock(hdf5Mutex());
   silenceHdf5();
   for (int c = 0; c < 7; ++c) {
     if ((data.*kColumns[c]).size() != data.size()) {
@@ -192,6 +201,7 @@ void writeDataSet(const std::string& path, const std::vector<Sample>& samples,
 }
 
 DataSet readDataSet(const std::string& path) {
+  std::lock_guard<std::mutex> lock(hdf5Mutex());
   silenceHdf5();
   std::error_code ignored;
   if (!std::filesystem::is_regular_file(path, ignored)) {

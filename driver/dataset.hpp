@@ -9,7 +9,9 @@
 //   f.attrs["format"]                 # "perceptfoam dataset v1"
 //
 // Files are written to `<path>.tmp` and renamed into place, so a file at `path` is always whole
-// (a killed or disk-full write leaves no half file behind under the real name).
+// (a killed or disk-full write leaves no half file behind under the real name). The functions
+// serialise their use of libhdf5 (Debian's build is not thread-safe), so they may be called from
+// several threads.
 #pragma once
 
 #include <cstddef>

@@ -162,7 +162,10 @@ ChildProcess::ChildProcess(ChildProcess&& other) noexcept
 
 ChildProcess& ChildProcess::operator=(ChildProcess&& other) noexcept {
   if (this != &other) {
-    if (pid_ > 0 && !final_) terminate(2.0);
+    try {
+      if (pid_ > 0 && !final_) terminate(2.0);
+    } catch (const std::exception&) {
+    }
     pid_ = other.pid_;
     final_ = other.final_;
     logPath_ = std::move(other.logPath_);
@@ -174,7 +177,11 @@ ChildProcess& ChildProcess::operator=(ChildProcess&& other) noexcept {
 }
 
 ChildProcess::~ChildProcess() {
-  if (pid_ > 0 && !final_) terminate(2.0);
+  try {
+    if (pid_ > 0 && !final_) terminate(2.0);
+  } catch (const std::exception&) {
+    // A destructor must not throw; the child is gone or unreachable either way.
+  }
 }
 
 ProcessStatus ChildProcess::poll() {

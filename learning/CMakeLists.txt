@@ -21,13 +21,17 @@ target_link_libraries(perceptfoam_learning PUBLIC Eigen3::Eigen nlohmann_json::n
 if(OpenMP_CXX_FOUND)
   target_link_libraries(perceptfoam_learning PUBLIC OpenMP::OpenMP_CXX)
 endif()
+# The module parallelises itself over fixed blocks (bit-identical for any thread count);
+# Eigen's OpenMP GEMM would change its rounding with the thread count.
+target_compile_definitions(perceptfoam_learning PUBLIC EIGEN_DONT_PARALLELIZE)
 if(PERCEPTFOAM_LEARNING_NATIVE)
   # PUBLIC: every user of Eigen types from this library must agree on vector width and alignment.
   target_compile_options(perceptfoam_learning PUBLIC -march=native)
-  # GCC 12 reports false "may be used uninitialized" warnings inside its own AVX-512 intrinsics
-  # headers when Eigen's packet code is inlined (GCC bug 105593); keep -Werror usable.
+  # GCC 12 reports false "(may be) used uninitialized" warnings inside its own AVX-512
+  # intrinsics headers when Eigen's packet code is inlined (GCC bug 105593). PUBLIC, so that
+  # every -Werror target that includes learning/ headers builds; AVX-512 GEMM is ~1.4x AVX2 here.
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-    target_compile_options(perceptfoam_learning PUBLIC -Wno-maybe-uninitialized)
+    target_compile_options(perceptfoam_learning PUBLIC -Wno-maybe-uninitialized -Wno-uninitialized)
   endif()
 endif()
 perceptfoam_warnings(perceptfoam_learning)

@@ -8,6 +8,12 @@
 
 namespace learning {
 
+namespace {
+// Fewer frames than this run on the calling thread: waking a second thread costs more than the
+// work (and on a busy machine a sleeping thread can take milliseconds to come).
+constexpr int kParallelFrames = 32;
+}  // namespace
+
 template <typename T>
 Conv1d<T>::Conv1d(int in_channels, int out_channels, int kernel, int stride, int padding,
                   int input_length)
@@ -109,7 +115,8 @@ void Conv1d<T>::forward(const Mat<T>& x, Mat<T>& y) const {
   const RowMat<T> w = permuted_weight();
   const int chunk = chunk_frames();
   const int chunks = (frames + chunk - 1) / chunk;
-#pragma omp parallel if (chunks > 1)
+  const int threads = num_threads();
+#pragma omp parallel num_threads(threads) if (threads > 1 && frames >= kParallelFrames)
   {
     Mat<T> cols;
 #pragma omp for schedule(static)
@@ -136,7 +143,8 @@ void Conv1d<T>::backward(const Mat<T>& x, const Mat<T>& /*y*/, const Mat<T>& dy,
   const int blocks = std::min(kReductionBlocks, frames);
   std::vector<Mat<T>> block_dw(blocks, Mat<T>::Zero(out_channels_, w.cols()));
   std::vector<Vec<T>> block_db(blocks, Vec<T>::Zero(out_channels_));
-#pragma omp parallel if (frames > 2 * chunk)
+  const int threads = num_threads();
+#pragma omp parallel num_threads(threads) if (threads > 1 && frames >= kParallelFrames)
   {
     Mat<T> cols, dcols;
 #pragma omp for schedule(static)

@@ -4,6 +4,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "learning/blocked_gemm.h"
 #include "learning/init.h"
 
 namespace learning {
@@ -56,7 +57,7 @@ Mat<T> GRU<T>::forward(const Mat<T>& x_seq, int steps, const Mat<T>* h0) {
   const Eigen::Index B = batch_;
   x_seq_ = x_seq;
   // Input projections of every step at once; the recurrence reuses this buffer for the gates.
-  gates_.noalias() = weight_ih.value * x_seq;
+  blocked_product<T>(weight_ih.value, x_seq, gates_);
   gates_.colwise() += bias_ih.value.col(0);
   hn_.resize(H, steps * B);
   h_all_.resize(H, (steps + 1) * B);
@@ -115,12 +116,13 @@ Mat<T> GRU<T>::backward(const Mat<T>& dh_last, Mat<T>* dh0) {
     dh_prev.noalias() += weight_hh.value.transpose() * dgh;
     dh.swap(dh_prev);
   }
-  weight_ih.grad.noalias() += d_gates_x * x_seq_.transpose();
+  blocked_add_product_transposed<T>(d_gates_x, x_seq_, weight_ih.grad);
   bias_ih.grad.col(0) += d_gates_x.rowwise().sum();
-  weight_hh.grad.noalias() += d_gates_h * h_all_.leftCols(steps_ * B).transpose();
+  blocked_add_product_transposed<T>(d_gates_h, h_all_.leftCols(steps_ * B), weight_hh.grad);
   bias_hh.grad.col(0) += d_gates_h.rowwise().sum();
   if (dh0) *dh0 = dh;
-  Mat<T> dx = weight_ih.value.transpose() * d_gates_x;
+  Mat<T> dx;
+  blocked_product<T>(weight_ih.value.transpose(), d_gates_x, dx);
   return dx;
 }
 

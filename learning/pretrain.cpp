@@ -79,7 +79,7 @@ PretrainStats pretrain_forward_backward(PerceptionNet<T>& net, const WindowBatch
     stats.loss -= static_cast<double>(cosine);
     if (k == 0) stats.cosine1 = static_cast<double>(cosine);
     if (k == 1) stats.cosine2 = static_cast<double>(cosine);
-    dh -= net.head_backward(head_name(k), d_prediction);
+    dh += net.head_backward(head_name(k), Mat<T>(-d_prediction));  // loss = -cos
     if (full)
       for (Eigen::Index b = 0; b < B; ++b)
         dz_targets.col(batch.target_frame[k * B + b]) -= d_target.col(b);

@@ -73,7 +73,13 @@ template <typename T>
 nlohmann::json state_dict_to_json(const NamedParameters<T>& params, const nlohmann::json& meta) {
   nlohmann::json j = nlohmann::json::object();
   j["meta"] = meta;
-  for (const auto& p : params) j[p.name] = tensor_to_json(p.param->value, p.param->shape);
+  for (const auto& p : params) {
+    try {
+      j[p.name] = tensor_to_json(p.param->value, p.param->shape);
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error("tensor '" + p.name + "': " + e.what());
+    }
+  }
   return j;
 }
 

@@ -10,8 +10,11 @@
 
 namespace learning {
 
-// Sets the threads used by the module's own parallel loops and by Eigen's GEMM.
-// Default: OpenMP's default (all cores). Without OpenMP this is a no-op.
+// Threads of the module's parallel loops (OpenMP; Eigen's own GEMM threading is off, see
+// blocked_gemm.h). Default 1: the solver usually runs beside the learner, and an oversubscribed
+// OpenMP barrier waits for a descheduled thread at every parallel region. Set 2 (or more) when
+// the cores are free, e.g. for offline pretraining. Only this module's loops are affected; other
+// OpenMP users in the process keep their settings. Without OpenMP, always 1.
 void set_num_threads(int threads);
 int num_threads();
 

@@ -1,0 +1,209 @@
+// Weights files: the state_dict layout, bit-exact round trips, partial loads, and each bad-file
+// case's message.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "learning/state_dict.h"
+
+namespace learning {
+namespace {
+
+namespace fs = std::filesystem;
+
+class WeightsFile : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("perceptfoam-weights-" +
+            std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+  // Writes `j` and expects load_weights to fail with a message containing each of `needles`.
+  void expect_load_error(const nlohmann::json& j, const std::vector<std::string>& needles) {
+    const std::string file = path("bad.json");
+    write_json_file(file, j);
+    PerceptionNet<float> net;
+    try {
+      load_weights(file, net);
+      FAIL() << "loading should have failed";
+    } catch (const std::runtime_error& e) {
+      const std::string message = e.what();
+      EXPECT_NE(message.find(file), std::string::npos) << message;
+      for (const auto& needle : needles)
+        EXPECT_NE(message.find(needle), std::string::npos) << message;
+    }
+  }
+
+  fs::path dir_;
+};
+
+template <typename T>
+void expect_identical(PerceptionNet<T>& a, PerceptionNet<T>& b) {
+  auto pa = a.parameters(), pb = b.parameters();
+  ASSERT_EQ(pa.size(), pb.size());
+  for (size_t i = 0; i < pa.size(); ++i) {
+    EXPECT_EQ(pa[i].name, pb[i].name);
+    // Bitwise: memcmp, so that -0.0 vs 0.0 or NaN payloads would also be caught.
+    ASSERT_EQ(pa[i].param->size(), pb[i].param->size());
+    EXPECT_EQ(std::memcmp(pa[i].param->value.data(), pb[i].param->value.data(),
+                          sizeof(T) * static_cast<size_t>(pa[i].param->size())),
+              0)
+        << pa[i].name;
+  }
+  EXPECT_EQ(a.encoder.standardisation.mean, b.encoder.standardisation.mean);
+  EXPECT_EQ(a.encoder.standardisation.std, b.encoder.standardisation.std);
+}
+
+TEST_F(WeightsFile, RoundTripIsBitExactInFloatAndDouble) {
+  PerceptionNet<float> net(PerceptionConfig{}, 7);
+  net.add_head({"perception", {32, 1}, Activation::kTanh}, 8);
+  net.encoder.standardisation.mean.setConstant(0.123456789f);
+  net.encoder.standardisation.std.setConstant(0.987654321f);
+  net.gru.bias_hh.value(0, 0) = -0.0f;
+  net.gru.bias_hh.value(1, 0) = 1e-38f;  // near the smallest normal float
+  save_weights(path("w.json"), net);
+  PerceptionNet<float> loaded = load_perception_net<float>(path("w.json"));
+  expect_identical(net, loaded);
+  EXPECT_TRUE(loaded.has_head("perception"));
+  EXPECT_TRUE(std::signbit(loaded.gru.bias_hh.value(0, 0)));
+
+  PerceptionNet<double> dnet(PerceptionConfig{}, 9);
+  Rng rng(10);
+  for (auto& p : dnet.parameters())
+    for (Eigen::Index i = 0; i < p.param->size(); ++i)
+      p.param->value.data()[i] = rng.normal() * 1e-3;
+  save_weights(path("d.json"), dnet);
+  PerceptionNet<double> dloaded(PerceptionConfig{}, 11);
+  load_weights(path("d.json"), dloaded);
+  expect_identical(dnet, dloaded);
+}
+
+TEST_F(WeightsFile, LayoutIsPyTorchStateDict) {
+  PerceptionNet<float> net(PerceptionConfig{}, 1);
+  save_weights(path("w.json"), net);
+  const nlohmann::json j = read_json_file(path("w.json"));
+  EXPECT_EQ(j.at("encoder.2.weight").at("shape"), nlohmann::json({32, 16, 8}));
+  EXPECT_EQ(j.at("gru.weight_ih_l0").at("shape"), nlohmann::json({192, 50}));
+  EXPECT_EQ(j.at("head2.bias").at("shape"), nlohmann::json({50}));
+  EXPECT_EQ(j.at("encoder.0.weight").at("data").size(), 160u);
+  // Row-major: data[c * 10 + k] of output channel 0 is weight[0][c][k].
+  EXPECT_EQ(j.at("encoder.2.weight").at("data")[5].get<float>(),
+            net.encoder_parameters()[2].param->value(0, 5));
+  EXPECT_EQ(j.at("meta").at("format"), "perceptfoam-state-dict");
+  EXPECT_EQ(j.at("meta").at("version"), 1);
+  EXPECT_EQ(j.at("meta").at("architecture").at("hidden"), 64);
+  EXPECT_EQ(j.at("meta").at("standardisation").at("mean").size(), 200u);
+  EXPECT_EQ(j.size(), 1u + 18u);
+}
+
+TEST_F(WeightsFile, PartialLoadTakesThePretrainedPerceptionLayers) {
+  PerceptionNet<float> pretrained(PerceptionConfig{}, 1);
+  pretrained.encoder.standardisation.mean.setConstant(3.0f);
+  save_weights(path("pre.json"), pretrained);
+  PerceptionConfig config;
+  config.heads = {{"policy", {2}, Activation::kReLU}};
+  PerceptionNet<float> policy(config, 2);
+  const RowMat<float> head_before = policy.head_parameters("policy")[0].param->value;
+  load_weights(path("pre.json"), policy, LoadOptions{{"encoder", "gru"}, true});
+  EXPECT_EQ(policy.gru.weight_hh.value, pretrained.gru.weight_hh.value);
+  EXPECT_EQ(policy.encoder_parameters()[4].param->value,
+            pretrained.encoder_parameters()[4].param->value);
+  EXPECT_EQ(policy.head_parameters("policy")[0].param->value, head_before);
+  EXPECT_EQ(policy.encoder.standardisation.mean(0), 3.0f);
+  // Strict load of the same file into the policy net fails: head1/head2 unexpected, policy missing.
+  try {
+    load_weights(path("pre.json"), policy);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("unexpected tensor 'head1.weight'"), std::string::npos) << m;
+    EXPECT_NE(m.find("missing tensor 'policy.weight'"), std::string::npos) << m;
+  }
+}
+
+TEST_F(WeightsFile, MissingTensorIsNamed) {
+  PerceptionNet<float> net;
+  nlohmann::json j = state_dict_to_json(net.parameters(), net.meta());
+  j.erase("gru.bias_hh_l0");
+  expect_load_error(j, {"missing tensor 'gru.bias_hh_l0'"});
+}
+
+TEST_F(WeightsFile, ExtraTensorIsNamed) {
+  PerceptionNet<float> net;
+  nlohmann::json j = state_dict_to_json(net.parameters(), net.meta());
+  j["encoder.10.weight"] = {{"shape", {1}}, {"data", {0.5}}};
+  expect_load_error(j, {"unexpected tensor 'encoder.10.weight'"});
+}
+
+TEST_F(WeightsFile, MisShapedTensorIsNamedWithBothShapes) {
+  PerceptionNet<float> net;
+  nlohmann::json j = state_dict_to_json(net.parameters(), net.meta());
+  j["encoder.4.weight"]["shape"] = {32, 32, 6};
+  expect_load_error(j, {"tensor 'encoder.4.weight' has shape [32, 32, 6], expected [32, 32, 7]"});
+}
+
+TEST_F(WeightsFile, WrongDataLengthAndNonNumbersAreNamed) {
+  PerceptionNet<float> net;
+  nlohmann::json j = state_dict_to_json(net.parameters(), net.meta());
+  j["head1.bias"]["data"].erase(0);
+  j["head2.bias"]["data"][3] = "x";
+  expect_load_error(j, {"tensor 'head1.bias': \"data\" has 49 values",
+                        "tensor 'head2.bias': value 3 is not a number"});
+}
+
+TEST_F(WeightsFile, MissingMetaWrongVersionBadJsonAndMissingFile) {
+  PerceptionNet<float> net;
+  nlohmann::json j = state_dict_to_json(net.parameters(), net.meta());
+  nlohmann::json no_meta = j;
+  no_meta.erase("meta");
+  expect_load_error(no_meta, {"no \"meta\" entry"});
+  nlohmann::json v2 = j;
+  v2["meta"]["version"] = 2;
+  expect_load_error(v2, {"unsupported format version 2"});
+
+  {
+    std::ofstream out(path("broken.json"));
+    out << "{\"meta\": {";
+  }
+  try {
+    load_weights(path("broken.json"), net);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path("broken.json") + ": not valid JSON"),
+              std::string::npos)
+        << e.what();
+  }
+  try {
+    load_weights(path("nope.json"), net);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path("nope.json") + ": cannot open"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST_F(WeightsFile, FailedLoadLeavesTheNetUntouched) {
+  PerceptionNet<float> net(PerceptionConfig{}, 1), other(PerceptionConfig{}, 2);
+  nlohmann::json j = state_dict_to_json(other.parameters(), other.meta());
+  j.erase("head2.weight");
+  write_json_file(path("partial.json"), j);
+  const RowMat<float> before = net.gru.weight_ih.value;
+  EXPECT_THROW(load_weights(path("partial.json"), net), std::runtime_error);
+  EXPECT_EQ(net.gru.weight_ih.value, before);
+}
+
+TEST_F(WeightsFile, NonFiniteValuesAreRefusedOnSave) {
+  PerceptionNet<float> net;
+  net.gru.bias_ih.value(0, 0) = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(save_weights(path("nan.json"), net), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace learning

@@ -3,17 +3,16 @@ find_package(HDF5 REQUIRED COMPONENTS C)
 
 # Everything of the driver except main(), so the tests link the same code the executable runs.
 add_library(driver_core STATIC
-  manifest.cpp
-  dataset.cpp
-  process.cpp
-  sample_file.cpp
-  file_util.cpp
-  command_file.cpp
   config.cpp
   trajectory.cpp
+  command_file.cpp
+  file_util.cpp
+  sample_file.cpp
+  process.cpp
+  dataset.cpp
+  manifest.cpp
   move_command.cpp
   numbers.cpp
-  case_writer.cpp
 )
 target_include_directories(driver_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(driver_core SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
@@ -21,5 +20,21 @@ target_link_libraries(driver_core PUBLIC nlohmann_json::nlohmann_json CLI11::CLI
                                           Threads::Threads)
 target_compile_definitions(driver_core PUBLIC
   PERCEPTFOAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  PERCEPTFOAM_VERSION="${PROJECT_VERSION}")
+  PERCEPTFOAM_VERSION="${PROJECT_VERSION}"
+  PERCEPTFOAM_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib")
 perceptfoam_warnings(driver_core)
+
+# The OpenFOAM side of the driver: case generation and the running environment. It talks to the
+# solver only through files and processes (no OpenFOAM headers), see docs/formats.md.
+add_library(driver_openfoam STATIC
+  case_writer.cpp
+  openfoam_environment.cpp
+  simulate.cpp
+  dataset_runner.cpp
+)
+target_link_libraries(driver_openfoam PUBLIC driver_core)
+perceptfoam_warnings(driver_openfoam)
+
+add_executable(driver main.cpp)
+target_link_libraries(driver PRIVATE driver_openfoam)
+perceptfoam_warnings(driver)

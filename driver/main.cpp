@@ -9,6 +9,7 @@
 
 #include "driver/case_writer.hpp"
 #include "driver/config.hpp"
+#include "driver/dataset_runner.hpp"
 #include "driver/simulate.hpp"
 
 namespace fs = std::filesystem;
@@ -53,6 +54,21 @@ int main(int argc, char** argv) {
                        "Wall seconds without a new sample before the solver counts as hung")
       ->check(CLI::PositiveNumber);
 
+  // dataset ----------------------------------------------------------------------------------
+  CLI::App* dataset = app.add_subcommand(
+      "dataset", "Make the paper's data sets (obstacle moving, agent on the centreline), resumable");
+  std::vector<std::string> setNames{"all"};
+  std::string dataPreset = "reduced", dataMesh = "small", dataOut;
+  int jobs = 1;
+  dataset->add_option("--set", setNames, "Sets to make: train test1 test2 test3 test4, or all")
+      ->expected(1, -1);
+  dataset->add_option("--preset", dataPreset,
+                      "reduced (train 1000 + tests 100 units), paper (5000 + 500), tiny (CI)");
+  dataset->add_option("--mesh", dataMesh, "Mesh preset of the cases (small, medium, ...)");
+  dataset->add_option("--out", dataOut, "Folder of the case folders and data files")->required();
+  dataset->add_option("--jobs", jobs, "Sets run side by side (one serial solver per core)")
+      ->check(CLI::Range(1, 64));
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -74,6 +90,14 @@ int main(int argc, char** argv) {
                 << description["derived"]["cells"] << " cells, deltaT "
                 << description["derived"]["deltaT"] << ", endTime " << config.endTime
                 << "); run it with " << (fs::path(outDir) / "Allrun").string() << "\n";
+    } else if (*dataset) {
+      DataSetPlan plan = dataSetPlan(dataPreset);
+      plan.mesh = dataMesh;
+      DataSetRunOptions options;
+      options.outDir = dataOut;
+      options.jobs = jobs;
+      options.commandLine = commandLine;
+      makeDataSets(dataSetSpecs(plan, setNames), options);
     } else if (*simulate) {
       simulateOptions.commandLine = commandLine;
       simulateCase(caseDir, simulateOptions);

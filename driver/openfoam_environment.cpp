@@ -65,6 +65,12 @@ double latestWrittenTime(const fs::path& caseDir) {
   return latest;
 }
 
+std::optional<std::string> samplerLoadFailure(const fs::path& solverLog) {
+  const std::string tail = tailOfFile(solverLog.string(), 80);
+  if (tail.find("while loading function object") == std::string::npos) return std::nullopt;
+  return tail;
+}
+
 void meshCase(const fs::path& caseDir) {
   if (fs::exists(caseDir / "constant" / "polyMesh" / "owner")) return;
   runInCase(caseDir, "./Allrun mesh", "log.Allrun.mesh");
@@ -127,7 +133,7 @@ std::vector<Sample> OpenFoamEnvironment::step(const AgentMove& move) {
 
 std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
   const Clock::time_point start = Clock::now();
-  Clock::time_point lastProgress = start;
+  Clock::time_point lastProgress = start, lastCheck = start;
   const long untilIndex = std::lround(untilTime / info_.sampleInterval);
   std::vector<Sample> samples;
   while (true) {
@@ -135,6 +141,14 @@ std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
     if (!fresh.empty()) lastProgress = Clock::now();
     for (Sample& sample : fresh) samples.push_back(std::move(sample));
     if (tail_->lastIndex() && *tail_->lastIndex() >= untilIndex) break;
+    if (!tail_->lastIndex() && secondsSince(lastCheck) > 0.5) {
+      lastCheck = Clock::now();
+      if (const std::optional<std::string> failure = samplerLoadFailure(caseDir_ / options_.logName)) {
+        close();
+        throw SolverError("the pressureTaps function object of " + caseDir_.string() +
+                          " did not load, so the run would sample nothing; solver log:\n" + *failure);
+      }
+    }
     const ProcessStatus status = solver_->poll();
     if (!status.running()) {
       const fs::path log = caseDir_ / options_.logName;

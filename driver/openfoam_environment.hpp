@@ -43,6 +43,11 @@ double latestWrittenTime(const std::filesystem::path& caseDir);
 std::unique_ptr<ChildProcess> startSolver(const std::filesystem::path& caseDir,
                                           const SolverRunOptions& options);
 
+// OpenFOAM only warns when a function object cannot be constructed and runs on without it. The
+// samples are the point of a run, so the driver treats that warning in the solver log as fatal:
+// returns the log's tail when it is there, nullopt otherwise.
+std::optional<std::string> samplerLoadFailure(const std::filesystem::path& solverLog);
+
 // The case's sample interval and other numbers, read from its perceptfoam.json.
 struct CaseInfo {
   double sampleInterval = 0.1;
@@ -65,6 +70,9 @@ class OpenFoamEnvironment : public FluidEnvironment {
   double time() const override { return time_; }
   double agentY() const override { return agentY_; }
   void close() override;
+
+  // Wall seconds without a new sample before the solver counts as hung.
+  void setStallTimeout(double seconds) { options_.stallTimeout = seconds; }
 
   // Process id of the running solver (-1 when none), for fault-injection tests.
   int solverPid() const { return solver_ ? solver_->pid() : -1; }

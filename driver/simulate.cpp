@@ -7,6 +7,7 @@
 #include <iostream>
 #include <thread>
 
+#include "driver/config.hpp"
 #include "driver/dataset.hpp"
 #include "driver/manifest.hpp"
 #include "driver/numbers.hpp"
@@ -21,8 +22,10 @@ using Clock = std::chrono::steady_clock;
 // Progress of a run: one line to stderr, one JSON object per line to CASE/progress.jsonl.
 class ProgressReporter {
  public:
-  ProgressReporter(const fs::path& caseDir, double startTime, double endTime)
+  ProgressReporter(const fs::path& caseDir, const std::string& label, double startTime,
+                   double endTime)
       : log_(caseDir / "progress.jsonl", std::ios::app),
+        prefix_(label.empty() ? "simulate: " : "simulate [" + label + "]: "),
         startTime_(startTime),
         endTime_(endTime),
         start_(Clock::now()) {}
@@ -36,9 +39,9 @@ class ProgressReporter {
     const double eta = perUnit * std::max(0.0, endTime_ - simTime);
     char line[256];
     std::snprintf(line, sizeof line,
-                  "simulate: t = %.1f / %.1f  wall %.0f s  %.2f wall-s per unit  ETA %.0f s  "
+                  "%st = %.1f / %.1f  wall %.0f s  %.2f wall-s per unit  ETA %.0f s  "
                   "samples %zu",
-                  simTime, endTime_, wall, perUnit, eta, samples);
+                  prefix_.c_str(), simTime, endTime_, wall, perUnit, eta, samples);
     std::cerr << line << std::endl;
     log_ << nlohmann::json{{"time", simTime}, {"endTime", endTime_}, {"wallSeconds", wall},
                            {"wallSecondsPerUnit", perUnit}, {"etaSeconds", eta},
@@ -49,6 +52,7 @@ class ProgressReporter {
 
  private:
   std::ofstream log_;
+  std::string prefix_;
   double startTime_, endTime_;
   Clock::time_point start_;
   double lastReport_ = -1e9;
@@ -80,6 +84,7 @@ void runToEnd(const fs::path& caseDir, const SimulateOptions& options, const Cas
               double restartTime, ProgressReporter& progress, std::size_t& sampleCount) {
   SampleTail tail((caseDir / "postProcessing" / options.run.sampleFunction).string());
   tail.poll();  // samples of earlier runs: progress counts this run's
+  const std::optional<long long> firstIndex = tail.lastIndex();
   std::unique_ptr<ChildProcess> solver = startSolver(caseDir, options.run);
   Clock::time_point lastSample = Clock::now();
   double simTime = restartTime;
@@ -91,6 +96,14 @@ void runToEnd(const fs::path& caseDir, const SimulateOptions& options, const Cas
       simTime = fresh.back().time;
       sampleCount += fresh.size();
       progress.report(simTime, sampleCount);
+    }
+    if (!tail.lastIndex() || tail.lastIndex() == firstIndex) {
+      if (const std::optional<std::string> failure = samplerLoadFailure(log)) {
+        solver->terminate();
+        throw SolverError("the pressureTaps function object of " + caseDir.string() +
+                          " did not load, so the run would sample nothing; solver log:\n" +
+                          *failure);
+      }
     }
     const ProcessStatus status = solver->poll();
     if (!status.running()) {
@@ -129,7 +142,7 @@ SimulateResult simulateCase(const fs::path& caseDir, const SimulateOptions& opti
     std::cerr << "simulate: " << caseDir.string() << " from t = " << restartTime << " to "
               << info.endTime << " (" << info.cells << " cells, deltaT " << info.deltaT << ")"
               << (options.live ? ", agent moves sent live" : "") << std::endl;
-    ProgressReporter progress(caseDir, restartTime, info.endTime);
+    ProgressReporter progress(caseDir, options.label, restartTime, info.endTime);
     if (options.live) {
       runLive(caseDir, options, config, progress, sampleCount);
     } else {

@@ -71,7 +71,7 @@ bool Foam::solidBodyMotionFunctions::commandedMotion::read(const dictionary& SBM
     commands_.clear();
     fileModTime_ = -1;
     updateCommands(time_.value());
-    Info << "commandedMotion: " << commands_.size() << " commands from " << commandFile_
+    Info << "commandedMotion: " << commands_.size() << " commands from " << commandFile_.c_str()
          << " (horizon " << horizon() << (waitForCommands_ ? ", waiting for more" : "") << ")"
          << endl;
     return true;
@@ -137,7 +137,7 @@ bool Foam::solidBodyMotionFunctions::commandedMotion::parseFile(
         }
         if (problem)
         {
-            FatalErrorInFunction << commandFile_ << ":" << lineNo << ": " << problem
+            FatalErrorInFunction << commandFile_.c_str() << ":" << lineNo << ": " << problem
                                  << " (yMin " << yMin_ << ", yMax " << yMax_ << "): '"
                                  << line.c_str() << "'" << exit(FatalError);
         }
@@ -166,7 +166,7 @@ void Foam::solidBodyMotionFunctions::commandedMotion::updateCommands(scalar t) c
                 const bool exists = parseFile(fresh);
                 if (!exists && !waitForCommands_)
                 {
-                    FatalErrorInFunction << "command file " << commandFile_ << " does not exist"
+                    FatalErrorInFunction << "command file " << commandFile_.c_str() << " does not exist"
                                          << exit(FatalError);
                 }
                 commands_ = fresh;
@@ -189,7 +189,7 @@ void Foam::solidBodyMotionFunctions::commandedMotion::updateCommands(scalar t) c
         Pstream::scatter(state);
         if (state == 2)
         {
-            FatalErrorInFunction << "no command covers t = " << t << " in " << commandFile_
+            FatalErrorInFunction << "no command covers t = " << t << " in " << commandFile_.c_str()
                                  << " after waiting " << commandTimeout_
                                  << " wall seconds (commandTimeout); last commanded time "
                                  << horizon() << exit(FatalError);
@@ -199,7 +199,7 @@ void Foam::solidBodyMotionFunctions::commandedMotion::updateCommands(scalar t) c
             if (!announced)
             {
                 Info << "commandedMotion: waiting for a command covering t = " << t << " in "
-                     << commandFile_ << " (horizon " << horizon() << ")" << endl;
+                     << commandFile_.c_str() << " (horizon " << horizon() << ")" << endl;
                 announced = true;
             }
             if (Pstream::master())

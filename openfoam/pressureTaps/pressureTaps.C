@@ -41,6 +41,7 @@ bool Foam::functionObjects::pressureTaps::read(const dictionary& dict)
 
     agentPatchName_ = dict.get<word>("agentPatch");
     obstaclePatchName_ = dict.getOrDefault<word>("obstaclePatch", word::null);
+    if (obstaclePatchName_ == "none") obstaclePatchName_.clear();  // single-cylinder case
     nTaps_ = dict.getOrDefault<label>("nTaps", 200);
     interval_ = dict.getOrDefault<scalar>("interval", 0.1);
     magUInf_ = dict.getOrDefault<scalar>("magUInf", 1);

@@ -31,7 +31,7 @@ Usage
         type            pressureTaps;
         libs            ("libperceptFoam.so");
         agentPatch      agent;
-        obstaclePatch   obstacle;    // optional
+        obstaclePatch   obstacle;    // optional; none (or absent): no second cylinder
         nTaps           200;
         interval        0.1;
         magUInf         1;

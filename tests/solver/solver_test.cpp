@@ -180,7 +180,11 @@ TEST(SingleCylinderRun, StagnationAtTapZeroAndSymmetricAboutTheAxis) {
   }
   for (double& m : mean) m /= n;
   const auto [minIt, maxIt] = std::minmax_element(mean.begin(), mean.end());
-  EXPECT_EQ(maxIt - mean.begin(), 0) << "pressure maximum not at the stagnation tap";
+  // No wall face centre lies at theta = 0 (they sit at +-2.8 deg), so taps 0 and +-1 interpolate
+  // between the same two faces and are equal to round-off in a symmetric flow.
+  const long argmax = maxIt - mean.begin();
+  EXPECT_TRUE(argmax <= 1 || argmax == 199) << "pressure maximum at tap " << argmax;
+  EXPECT_GE(mean[0], *maxIt - 1e-4 * (*maxIt - *minIt)) << "tap 0 is not at the maximum";
   // Cp = (p - p_inf) / (0.5 U^2); the outlet holds p = 0, so p_inf is small but not zero:
   // p(0) alone is within a broad band round the stagnation value 0.5.
   EXPECT_GT(2 * mean[0], 0.9);
@@ -216,7 +220,24 @@ TEST(CommandedMotion, MissingCommandFileFailsClearly) {
     FAIL() << "the run started without its obstacle command file";
   } catch (const SolverError& e) {
     const std::string message = e.what();
-    EXPECT_NE(message.find("obstacle.txt\" does not exist"), std::string::npos) << message;
+    EXPECT_NE(message.find("obstacle.txt does not exist"), std::string::npos) << message;
+  }
+}
+
+// OpenFOAM only warns when a function object fails to load; the driver must not run on blind.
+TEST(CommandedMotion, SamplerThatFailsToLoadStopsTheRun) {
+  const fs::path caseDir = writeTestCase(configFrom(R"({ "endTime": 5 })"));
+  const fs::path controlDict = caseDir / "system" / "controlDict";
+  std::string text = readAll(controlDict);
+  text.replace(text.find("$tapPatch"), 9, "noSuchPatch");
+  std::ofstream(controlDict) << text;
+  try {
+    simulateCase(caseDir, {});
+    FAIL() << "the run went on without its pressure taps";
+  } catch (const SolverError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("did not load"), std::string::npos) << message;
+    EXPECT_NE(message.find("no wall patch named noSuchPatch"), std::string::npos) << message;
   }
 }
 
@@ -291,11 +312,10 @@ TEST(Coupling, KilledSolverIsReportedWithItsLog) {
 
 TEST(Coupling, HungSolverIsStoppedAfterTheStallTimeout) {
   const fs::path caseDir = writeTestCase(coupledConfig());
-  SolverRunOptions options;
-  options.stallTimeout = 3;
-  OpenFoamEnvironment environment(caseDir, options);
+  OpenFoamEnvironment environment(caseDir);
   environment.reset();
-  environment.step({0.2, 0.3});
+  environment.step({0.2, 0.3});  // start-up, with the default (generous) stall timeout
+  environment.setStallTimeout(3);
   ::kill(environment.solverPid(), SIGSTOP);
   try {
     environment.step({0.0, 0.5});

@@ -1,0 +1,55 @@
+// `driver dataset`: the paper's data sets (SPEC section 2), each made by running the two-cylinder
+// case with the agent held on the centreline and the obstacle moving in one of four modes:
+//
+//   train  random oscillation, seed 1   pretraining (unlabelled) and perception training
+//   test1  random oscillation, seed 2   perception test
+//   test2  intermittent (5-unit pause after each move), seed 3
+//   test3  one-sided sinusoid y = 0.5 + 0.5 sin(2 pi (t - T/4) / T), T = 20
+//   test4  fixed on the centreline
+//
+// Each set is one case folder OUT/<set>/ (resumable: run the same command again after a kill)
+// and one data file OUT/<set>.h5 holding the samples after the developed-flow transient, with a
+// manifest. Sets run side by side with --jobs N, one serial solver per core.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "driver/config.hpp"
+
+namespace perceptfoam {
+
+struct DataSetSpec {
+  std::string name;  // train, test1, ...
+  CaseConfig config;   // the case that produces it
+  double transient;  // simulated time discarded at the start
+};
+
+struct DataSetPlan {
+  std::string preset = "reduced";  // reduced | paper
+  std::string mesh = "small";      // mesh preset of every case
+  double trainLength = 1000;       // simulated units kept, after the transient
+  double testLength = 100;
+  double transient = 50;
+};
+
+// The plan of a named preset: reduced = 1,000-unit training set and 100-unit test sets (hours
+// on this machine); paper = 5,000 and 500 units (the paper's lengths).
+DataSetPlan dataSetPlan(const std::string& preset);
+
+// The five sets of a plan, or the named ones ("all" = every set).
+std::vector<DataSetSpec> dataSetSpecs(const DataSetPlan& plan, const std::vector<std::string>& names);
+
+struct DataSetRunOptions {
+  std::filesystem::path outDir;
+  int jobs = 1;
+  double stallTimeout = 600;
+  std::vector<std::string> commandLine;
+};
+
+// Makes (or resumes) each set; returns the data files written.
+std::vector<std::filesystem::path> makeDataSets(const std::vector<DataSetSpec>& specs,
+                                                const DataSetRunOptions& options);
+
+}  // namespace perceptfoam

@@ -121,6 +121,21 @@ void load_state_dict(const nlohmann::json& j, const NamedParameters<T>& params,
     if (in_scope(p.name, only)) p.param->value = std::move(loaded[k++]);
 }
 
+nlohmann::json rng_to_json(const Rng& rng) {
+  const Rng::State s = rng.state();
+  return {{"xoshiro256", s.words},
+          {"has_spare_normal", s.has_spare_normal},
+          {"spare_normal", s.spare_normal}};
+}
+
+void rng_from_json(const nlohmann::json& j, Rng& rng) {
+  Rng::State s;
+  s.words = j.at("xoshiro256").get<std::array<uint64_t, 4>>();
+  s.has_spare_normal = j.at("has_spare_normal").get<bool>();
+  s.spare_normal = j.at("spare_normal").get<double>();
+  rng.set_state(s);
+}
+
 void write_json_file(const std::string& path, const nlohmann::json& j) {
   const std::string tmp = path + ".tmp";
   {

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "learning/perception_net.h"
+#include "learning/rng.h"
 #include "learning/tensor.h"
 
 namespace learning {
@@ -52,6 +53,10 @@ void load_weights(const std::string& path, PerceptionNet<T>& net, const LoadOpti
 // Builds the net described by the file's meta.architecture (all its heads) and loads it.
 template <typename T>
 PerceptionNet<T> load_perception_net(const std::string& path);
+
+// The generator's full state (for checkpoints that resume bit-identically).
+nlohmann::json rng_to_json(const Rng& rng);
+void rng_from_json(const nlohmann::json& j, Rng& rng);
 
 // JSON files: written to "<path>.tmp" then renamed (a crash never leaves half a file);
 // read with errors that name the file.

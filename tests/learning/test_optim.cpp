@@ -121,6 +121,15 @@ TEST(Adam, StateRoundTripResumesBitIdentically) {
   EXPECT_EQ(straight_adam.state_to_json().dump(), resumed_adam.state_to_json().dump());
 }
 
+TEST(Rng, StateRoundTripThroughJsonContinuesTheSameStream) {
+  Rng a(5);
+  for (int i = 0; i < 3; ++i) a.normal();  // leaves a spare normal pending
+  Rng b(0);
+  rng_from_json(nlohmann::json::parse(rng_to_json(a).dump()), b);
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(a.normal(), b.normal());
+  EXPECT_EQ(a.next_u64(), b.next_u64());
+}
+
 TEST(Adam, StateFromJsonNamesAMissingTensor) {
   Parameter<double> p = vector_parameter({1.0});
   Adam<double> adam({{{{"p", &p}}, 0.1, 0.0}});

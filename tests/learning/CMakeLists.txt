@@ -13,3 +13,20 @@ foreach(name IN LISTS PERCEPTFOAM_LEARNING_TESTS)
   perceptfoam_warnings(learning_${name})
   gtest_discover_tests(learning_${name} PROPERTIES LABELS learning DISCOVERY_TIMEOUT 60)
 endforeach()
+
+# The PyTorch-twin check: numpy recomputes the network from a weights file with PyTorch's layer
+# definitions. Registered only where a Python 3 with numpy is found.
+add_executable(learning_twin_dump twin_dump.cpp)
+target_link_libraries(learning_twin_dump PRIVATE perceptfoam_learning)
+perceptfoam_warnings(learning_twin_dump)
+foreach(candidate /usr/bin/python3 python3)
+  execute_process(COMMAND ${candidate} -c "import numpy" RESULT_VARIABLE numpy_missing
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(numpy_missing EQUAL 0)
+    add_test(NAME learning_numpy_twin
+             COMMAND sh -c "$<TARGET_FILE:learning_twin_dump> . && ${candidate} ${CMAKE_CURRENT_SOURCE_DIR}/twin_check.py ."
+             WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+    set_tests_properties(learning_numpy_twin PROPERTIES LABELS learning)
+    break()
+  endif()
+endforeach()

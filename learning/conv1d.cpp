@@ -1,5 +1,6 @@
 #include "learning/conv1d.h"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -27,7 +28,7 @@ Conv1d<T>::Conv1d(int in_channels, int out_channels, int kernel, int stride, int
       input_length_(input_length),
       output_length_((input_length + 2 * padding - kernel) / stride + 1) {
   if (in_channels < 1 || out_channels < 1 || kernel < 1 || stride < 1 || padding < 0 ||
-      padding > input_length || input_length + 2 * padding < kernel)
+      padding > input_length || kernel > input_length || input_length + 2 * padding < kernel)
     throw std::invalid_argument("Conv1d: invalid geometry (in " + std::to_string(in_channels) +
                                 ", out " + std::to_string(out_channels) + ", kernel " +
                                 std::to_string(kernel) + ", stride " + std::to_string(stride) +
@@ -66,21 +67,24 @@ int Conv1d<T>::chunk_frames() const {
   return std::max(1, 512 / output_length_);
 }
 
+// The kernel of output o reads positions first = (o * stride - padding) mod length onwards, k
+// consecutive positions: in the channels-last layout one contiguous run of kernel * in_channels
+// values, split in two where it wraps round the end of the frame.
 template <typename T>
 void Conv1d<T>::im2col(const Mat<T>& x, Eigen::Index first_frame, int frames, Mat<T>& cols) const {
-  const int rows = kernel_ * in_channels_;
+  const Eigen::Index rows = static_cast<Eigen::Index>(kernel_) * in_channels_;
   cols.resize(rows, static_cast<Eigen::Index>(frames) * output_length_);
-  const T* src = x.data();
+  const Eigen::Index frame_size = static_cast<Eigen::Index>(input_length_) * in_channels_;
   T* dst = cols.data();
   for (int f = 0; f < frames; ++f) {
-    const T* frame = src + (first_frame + f) * input_length_ * in_channels_;
-    for (int o = 0; o < output_length_; ++o) {
-      const int* positions = &source_position_[static_cast<size_t>(o) * kernel_];
-      for (int k = 0; k < kernel_; ++k) {
-        const T* column = frame + static_cast<Eigen::Index>(positions[k]) * in_channels_;
-        for (int c = 0; c < in_channels_; ++c) dst[c] = column[c];
-        dst += in_channels_;
-      }
+    const T* frame = x.data() + (first_frame + f) * frame_size;
+    for (int o = 0; o < output_length_; ++o, dst += rows) {
+      const Eigen::Index first =
+          static_cast<Eigen::Index>(source_position_[static_cast<size_t>(o) * kernel_]) *
+          in_channels_;
+      const Eigen::Index before_wrap = std::min(rows, frame_size - first);
+      std::copy(frame + first, frame + first + before_wrap, dst);
+      std::copy(frame, frame + (rows - before_wrap), dst + before_wrap);
     }
   }
 }
@@ -88,17 +92,19 @@ void Conv1d<T>::im2col(const Mat<T>& x, Eigen::Index first_frame, int frames, Ma
 template <typename T>
 void Conv1d<T>::col2im_add(const Mat<T>& cols, Eigen::Index first_frame, int frames,
                            Mat<T>& dx) const {
+  const Eigen::Index rows = static_cast<Eigen::Index>(kernel_) * in_channels_;
+  const Eigen::Index frame_size = static_cast<Eigen::Index>(input_length_) * in_channels_;
   const T* src = cols.data();
-  T* base = dx.data();
   for (int f = 0; f < frames; ++f) {
-    T* frame = base + (first_frame + f) * input_length_ * in_channels_;
-    for (int o = 0; o < output_length_; ++o) {
-      const int* positions = &source_position_[static_cast<size_t>(o) * kernel_];
-      for (int k = 0; k < kernel_; ++k) {
-        T* column = frame + static_cast<Eigen::Index>(positions[k]) * in_channels_;
-        for (int c = 0; c < in_channels_; ++c) column[c] += src[c];
-        src += in_channels_;
-      }
+    T* frame = dx.data() + (first_frame + f) * frame_size;
+    for (int o = 0; o < output_length_; ++o, src += rows) {
+      const Eigen::Index first =
+          static_cast<Eigen::Index>(source_position_[static_cast<size_t>(o) * kernel_]) *
+          in_channels_;
+      const Eigen::Index before_wrap = std::min(rows, frame_size - first);
+      T* out = frame + first;
+      for (Eigen::Index i = 0; i < before_wrap; ++i) out[i] += src[i];
+      for (Eigen::Index i = before_wrap; i < rows; ++i) frame[i - before_wrap] += src[i];
     }
   }
 }

@@ -1,7 +1,8 @@
 // Conv1d with circular padding (the cylinder surface is periodic), as torch.nn.Conv1d(
 // in_channels, out_channels, kernel_size, stride, padding, padding_mode="circular").
 //
-// Output length: (length + 2 * padding - kernel) / stride + 1.
+// Output length: (length + 2 * padding - kernel) / stride + 1; kernel and padding at most the
+// input length (a kernel reads each position at most once).
 // Output position o of a frame reads input positions (o * stride + k - padding) mod length,
 // k = 0 .. kernel-1.
 //

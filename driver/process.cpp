@@ -1,6 +1,7 @@
 #include "driver/process.hpp"
 
 #include <fcntl.h>
+#include <sys/prctl.h>
 #include <signal.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -96,6 +97,7 @@ ChildProcess ChildProcess::start(const std::vector<std::string>& argv,
     throw ProcessError("cannot create a pipe (" + systemErrorText(error) + ")");
   }
 
+  const pid_t parent = ::getpid();
   pid_t pid = ::fork();
   if (pid < 0) {
     int error = errno;
@@ -106,6 +108,11 @@ ChildProcess ChildProcess::start(const std::vector<std::string>& argv,
   }
   if (pid == 0) {
     ::setpgid(0, 0);
+    // A child never outlives the driver: if the driver is killed (even by SIGKILL), the kernel
+    // kills the child, so a resumed run never meets an orphan solver writing into the same case.
+    // (The setting survives exec; the solver itself runs in this same process.)
+    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (::getppid() != parent) ::_exit(127);  // the driver died before prctl took effect
     // Default signal handling in the child, whatever the driver installed.
     ::signal(SIGINT, SIG_DFL);
     ::signal(SIGTERM, SIG_DFL);

@@ -163,7 +163,7 @@ void Conv1d<T>::backward(const Mat<T>& x, const Mat<T>& /*y*/, const Mat<T>& dy,
         const auto grad_out = dy.middleCols(static_cast<Eigen::Index>(f0) * output_length_,
                                             static_cast<Eigen::Index>(nf) * output_length_);
         block_dw[b].noalias() += grad_out * cols.transpose();
-        block_db[b] += grad_out.rowwise().sum();
+        add_row_sums<T>(grad_out, block_db[b]);
         dcols.noalias() = w.transpose() * grad_out;
         col2im_add(dcols, f0, nf, dx);
       }

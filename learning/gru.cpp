@@ -117,9 +117,9 @@ Mat<T> GRU<T>::backward(const Mat<T>& dh_last, Mat<T>* dh0) {
     dh.swap(dh_prev);
   }
   blocked_add_product_transposed<T>(d_gates_x, x_seq_, weight_ih.grad);
-  bias_ih.grad.col(0) += d_gates_x.rowwise().sum();
+  add_row_sums<T>(d_gates_x, bias_ih.grad.col(0));
   blocked_add_product_transposed<T>(d_gates_h, h_all_.leftCols(steps_ * B), weight_hh.grad);
-  bias_hh.grad.col(0) += d_gates_h.rowwise().sum();
+  add_row_sums<T>(d_gates_h, bias_hh.grad.col(0));
   if (dh0) *dh0 = dh;
   Mat<T> dx;
   blocked_product<T>(weight_ih.value.transpose(), d_gates_x, dx);

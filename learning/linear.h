@@ -26,7 +26,7 @@ class Linear : public Layer<T> {
   }
   void backward(const Mat<T>& x, const Mat<T>& /*y*/, const Mat<T>& dy, Mat<T>& dx) override {
     weight.grad.noalias() += dy * x.transpose();
-    bias.grad.col(0) += dy.rowwise().sum();
+    add_row_sums<T>(dy, bias.grad.col(0));
     dx.noalias() = weight.value.transpose() * dy;
   }
   NamedParameters<T> parameters() override { return {{"weight", &weight}, {"bias", &bias}}; }

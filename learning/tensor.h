@@ -71,6 +71,15 @@ void zero_grad(const NamedParameters<T>& params) {
   for (const auto& p : params) p.param->zero_grad();
 }
 
+// sum += the row sums of m (a bias gradient). Column by column: Eigen's rowwise().sum() of a
+// column-major matrix is a strided scalar loop, this is vectorised.
+template <typename T, typename Derived, typename Out>
+void add_row_sums(const Eigen::MatrixBase<Derived>& m, Out&& sum) {
+  Vec<T> acc = Vec<T>::Zero(m.rows());
+  for (Eigen::Index j = 0; j < m.cols(); ++j) acc += m.col(j);
+  sum += acc;
+}
+
 // Total number of scalars in a parameter list.
 template <typename T>
 Eigen::Index parameter_count(const NamedParameters<T>& params) {

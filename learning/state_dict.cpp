@@ -163,7 +163,7 @@ nlohmann::json read_json_file(const std::string& path) {
 
 template <typename T>
 void save_weights(const std::string& path, PerceptionNet<T>& net) {
-  write_json_file(path, state_dict_to_json(net.parameters(), net.meta()));
+  write_json_file(path, net_to_json(net));
 }
 
 namespace {
@@ -180,23 +180,42 @@ void check_meta(const nlohmann::json& j, const std::string& path) {
 }  // namespace
 
 template <typename T>
-void load_weights(const std::string& path, PerceptionNet<T>& net, const LoadOptions& options) {
-  const nlohmann::json j = read_json_file(path);
-  check_meta(j, path);
-  load_state_dict(j, net.parameters(), path, options.only);
+nlohmann::json net_to_json(PerceptionNet<T>& net) {
+  return state_dict_to_json(net.parameters(), net.meta());
+}
+
+template <typename T>
+void load_net_json(const nlohmann::json& j, PerceptionNet<T>& net, const std::string& source,
+                   const LoadOptions& options) {
+  check_meta(j, source);
   const bool encoder_loaded = options.only.empty() || in_scope("encoder.x", options.only);
+  Standardisation<T> standardisation = net.encoder.standardisation;
   if (options.standardisation && encoder_loaded) {
-    const auto& s = j.at("meta").at("standardisation");
-    const auto mean = s.at("mean").get<std::vector<double>>();
-    const auto std = s.at("std").get<std::vector<double>>();
-    if (static_cast<int>(mean.size()) != net.encoder.taps() || mean.size() != std.size())
-      throw std::runtime_error(path + ": meta.standardisation has " + std::to_string(mean.size()) +
-                               " taps, the net has " + std::to_string(net.encoder.taps()));
-    net.encoder.standardisation.mean =
-        Eigen::Map<const Eigen::VectorXd>(mean.data(), mean.size()).cast<T>();
-    net.encoder.standardisation.std =
-        Eigen::Map<const Eigen::VectorXd>(std.data(), std.size()).cast<T>();
+    try {
+      const auto& s = j.at("meta").at("standardisation");
+      const auto mean = s.at("mean").get<std::vector<double>>();
+      const auto std = s.at("std").get<std::vector<double>>();
+      if (static_cast<int>(mean.size()) != net.encoder.taps() || mean.size() != std.size())
+        throw std::runtime_error(source + ": meta.standardisation has " +
+                                 std::to_string(mean.size()) + " taps, the net has " +
+                                 std::to_string(net.encoder.taps()));
+      standardisation.mean =
+          Eigen::Map<const Eigen::VectorXd>(mean.data(), static_cast<Eigen::Index>(mean.size()))
+              .cast<T>();
+      standardisation.std =
+          Eigen::Map<const Eigen::VectorXd>(std.data(), static_cast<Eigen::Index>(std.size()))
+              .cast<T>();
+    } catch (const nlohmann::json::exception& e) {
+      throw std::runtime_error(source + ": meta.standardisation is incomplete (" + e.what() + ")");
+    }
   }
+  load_state_dict(j, net.parameters(), source, options.only);  // throws before changing anything
+  net.encoder.standardisation = standardisation;
+}
+
+template <typename T>
+void load_weights(const std::string& path, PerceptionNet<T>& net, const LoadOptions& options) {
+  load_net_json(read_json_file(path), net, path, options);
 }
 
 template <typename T>
@@ -222,6 +241,9 @@ PerceptionNet<T> load_perception_net(const std::string& path) {
   template void load_state_dict(const nlohmann::json&, const NamedParameters<T>&,               \
                                 const std::string&, const std::vector<std::string>&);           \
   template void save_weights(const std::string&, PerceptionNet<T>&);                            \
+  template nlohmann::json net_to_json(PerceptionNet<T>&);                                       \
+  template void load_net_json(const nlohmann::json&, PerceptionNet<T>&, const std::string&,     \
+                              const LoadOptions&);                                              \
   template void load_weights(const std::string&, PerceptionNet<T>&, const LoadOptions&);        \
   template PerceptionNet<T> load_perception_net(const std::string&);
 PERCEPTFOAM_INSTANTIATE(float)

@@ -45,6 +45,14 @@ template <typename T>
 void load_state_dict(const nlohmann::json& j, const NamedParameters<T>& params,
                      const std::string& source, const std::vector<std::string>& only = {});
 
+// A PerceptionNet as a state_dict JSON object (tensors + meta), and back: the pieces a
+// checkpoint is made of. load_net_json checks the meta and takes the standardisation from it.
+template <typename T>
+nlohmann::json net_to_json(PerceptionNet<T>& net);
+template <typename T>
+void load_net_json(const nlohmann::json& j, PerceptionNet<T>& net, const std::string& source,
+                   const LoadOptions& options = {});
+
 // The weights file of a PerceptionNet.
 template <typename T>
 void save_weights(const std::string& path, PerceptionNet<T>& net);

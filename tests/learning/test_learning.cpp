@@ -54,8 +54,11 @@ TEST(Learning, PretrainingOnATravellingWavePredictsTheNextFrames) {
   EXPECT_LT(after.loss, before.loss - 0.2);
   EXPECT_GT(after.cosine1, 0.9);
   EXPECT_GT(after.cosine2, 0.9);
-  // Not by collapse: normalised z still spread across the batch (a constant z would read 0).
-  EXPECT_GT(after.collapse, 0.3);
+  // Not by collapse: normalised z spread across the batch (a constant z reads 0). The wave has one
+  // degree of freedom (its phase), so z lies on a loop and reads well below 1; at init z hardly
+  // depends on the frame (0.08).
+  EXPECT_GT(after.collapse, 0.15);
+  EXPECT_GT(after.collapse, 2 * before.collapse);
 }
 
 TEST(Learning, PerceptionHeadRegressesThePhaseOfTheWave) {

@@ -286,6 +286,31 @@ TEST(DiagonalGaussian, LogProbEntropyAndGradient) {
   EXPECT_NEAR(std::sqrt(samples.row(0).squaredNorm() / 20000), 0.5, 0.01);
 }
 
+TEST(WindowBatch, LayoutAndClearErrors) {
+  const Mat<float> series = wave_series<float>(30, 40);
+  const auto b = make_window_batch(series, {2, 3}, 4, 2);
+  EXPECT_EQ(b.frames.cols(), 7);  // frames 2..8
+  // step t of window b at t * B + b; window 1 starts one frame later
+  EXPECT_EQ(b.input_frame, (std::vector<int>{0, 1, 1, 2, 2, 3, 3, 4}));
+  EXPECT_EQ(b.target_frame, (std::vector<int>{4, 5, 5, 6}));
+  EXPECT_EQ(b.frames.col(0), series.col(2));
+  try {
+    make_window_batch(series, {25}, 4, 2);
+    FAIL();
+  } catch (const std::out_of_range& e) {
+    EXPECT_NE(
+        std::string(e.what()).find("window starting at frame 25 needs 6 frames, the series has 30"),
+        std::string::npos)
+        << e.what();
+  }
+  PerceptionNet<float> net;
+  EXPECT_THROW(net.hidden(make_window_batch(Mat<float>(Mat<float>::Zero(100, 10)), {0}, 4)),
+               std::invalid_argument);  // 100 taps, the net expects 200
+  EXPECT_THROW(net.head("nope", Mat<float>::Zero(64, 1)), std::invalid_argument);
+  EXPECT_THROW(pretrain_forward_backward(net, make_window_batch(series, {0}, 4, 0)),
+               std::invalid_argument);
+}
+
 TEST(Threads, GradientsAreBitIdenticalForOneAndTwoThreads) {
   const Mat<float> series = wave_series<float>(200, 31);
   std::vector<Mat<float>> grads[2];

@@ -59,23 +59,26 @@ class ProgressReporter {
 };
 
 // The agent's scripted moves, sent one at a time through the coupling interface; gaps between
-// moves and the rest of the run are holds.
+// moves and the rest of the run are holds, sent in steps of at most one time unit so that the
+// progress line moves.
 void runLive(const fs::path& caseDir, const SimulateOptions& options, const CaseConfig& config,
              ProgressReporter& progress, std::size_t& sampleCount) {
   OpenFoamEnvironment environment(caseDir, options.run);
   sampleCount += environment.reset().size();
+  auto holdUntil = [&](double t) {
+    while (environment.time() < t - 1e-9) {
+      const double duration = std::min(1.0, t - environment.time());
+      sampleCount += environment.step({environment.agentY(), duration}).size();
+      progress.report(environment.time(), sampleCount);
+    }
+  };
   for (const MoveCommand& command : config.agent.commands) {
     if (command.tEnd <= environment.time() + 1e-9) continue;  // replayed from the file on resume
-    if (command.tStart > environment.time() + 1e-9) {
-      sampleCount +=
-          environment.step({environment.agentY(), command.tStart - environment.time()}).size();
-    }
+    holdUntil(command.tStart);
     sampleCount += environment.step({command.yTarget, command.tEnd - environment.time()}).size();
     progress.report(environment.time(), sampleCount, true);
   }
-  if (environment.time() < config.endTime - 1e-9) {
-    sampleCount += environment.step({environment.agentY(), config.endTime - environment.time()}).size();
-  }
+  holdUntil(config.endTime);
   environment.close();
 }
 

@@ -209,6 +209,51 @@ TEST(SingleCylinderRun, StagnationAtTapZeroAndSymmetricAboutTheAxis) {
   EXPECT_LT(mean[100], mean[0] - 0.5 * range);
 }
 
+// The same case decomposed on two ranks (mpirun -np 2): the function object gathers the wall
+// values of both ranks, and the motion function moves every rank's part of the disc alike. The
+// parallel overset stencil differs slightly from the serial one (OpenFOAM v1912), so forces and
+// pressures agree closely but not exactly (measured: Cd within 0.6%).
+TEST(TwoCylinderRun, SamplesInParallelMatchSerial) {
+  const CaseConfig config = configFrom(R"({ "endTime": 1, "writeInterval": 1,
+    "agent": { "commands": [[0.2, 0.8, 0.4]] } })");
+  const fs::path caseDir = writeTestCase(config);
+  meshCase(caseDir);
+  std::ofstream(caseDir / "system" / "decomposeParDict")
+      << "FoamFile { version 2.0; format ascii; class dictionary; object decomposeParDict; }\n"
+         "numberOfSubdomains 2;\nmethod hierarchical;\ncoeffs { n (2 1 1); }\n";
+  ChildProcess parallel = ChildProcess::start(
+      {"/bin/sh", "-c",
+       ". ./caseEnvironment && decomposePar -force > log.decomposePar 2>&1 && mpirun "
+       "--allow-run-as-root --oversubscribe -np 2 overPimpleDyMFoam -parallel"},
+      caseDir.string(), {}, (caseDir / "log.parallel").string());
+  const ProcessStatus status = *parallel.waitFor(600);
+  ASSERT_TRUE(status.succeeded()) << tailOfFile((caseDir / "log.parallel").string(), 30);
+  const MergedSamples inParallel = samplesOf(caseDir);
+  fs::rename(caseDir / "postProcessing", caseDir / "postProcessing.parallel");
+
+  simulateCase(caseDir, {});
+  const MergedSamples serial = samplesOf(caseDir);
+  ASSERT_EQ(inParallel.samples.size(), 10u);
+  ASSERT_EQ(serial.samples.size(), 10u);
+  for (std::size_t i = 0; i < serial.samples.size(); ++i) {
+    const Sample& a = serial.samples[i];
+    const Sample& b = inParallel.samples[i];
+    EXPECT_NEAR(a.time, b.time, 1e-12);
+    ASSERT_EQ(b.p.size(), 200u);
+    EXPECT_NEAR(a.agentY, b.agentY, 1e-9);
+    EXPECT_NEAR(a.obstacleY, b.obstacleY, 1e-9);
+    EXPECT_NEAR(a.agentCd, b.agentCd, 0.02 * std::abs(a.agentCd)) << "t = " << a.time;
+    EXPECT_NEAR(a.obstacleCd, b.obstacleCd, 0.02 * std::abs(a.obstacleCd)) << "t = " << a.time;
+    // The pressure level of the impulsive start-up differs by up to ~0.06 between the two runs
+    // (measured); the distribution round the cylinder agrees to ~0.004.
+    const double meanA = std::accumulate(a.p.begin(), a.p.end(), 0.0) / 200;
+    const double meanB = std::accumulate(b.p.begin(), b.p.end(), 0.0) / 200;
+    for (std::size_t tap = 0; tap < 200; ++tap) {
+      EXPECT_NEAR(a.p[tap] - meanA, b.p[tap] - meanB, 0.01) << "t = " << a.time << " tap " << tap;
+    }
+  }
+}
+
 // ---- commanded motion: bad input --------------------------------------------------------------
 
 TEST(CommandedMotion, InvalidCommandStopsTheSolverNamingFileAndLine) {

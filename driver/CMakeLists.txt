@@ -35,6 +35,6 @@ add_library(driver_openfoam STATIC
 target_link_libraries(driver_openfoam PUBLIC driver_core)
 perceptfoam_warnings(driver_openfoam)
 
-add_executable(driver main.cpp)
+add_executable(driver main.cpp fluid_commands.cpp)
 target_link_libraries(driver PRIVATE driver_openfoam)
 perceptfoam_warnings(driver)

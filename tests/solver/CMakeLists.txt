@@ -8,3 +8,13 @@ target_compile_definitions(solver_tests PRIVATE
 perceptfoam_warnings(solver_tests)
 add_dependencies(solver_tests perceptFoam driver)
 gtest_discover_tests(solver_tests PROPERTIES LABELS solver TIMEOUT 600 DISCOVERY_TIMEOUT 60)
+
+# The driver's command line: a bad config is rejected with file, field and range, nothing written.
+add_test(NAME cli.gen_case_rejects_out_of_range_field
+  COMMAND sh -c "echo '{\"obstacle\": {\"speedRange\": [0, 0.4]}}' > bad.json && ! '$<TARGET_FILE:driver>' gen-case --config bad.json --out never 2> err.txt && grep -q \"bad.json: field 'obstacle.speedRange\\[0\\]' = 0 is out of range\" err.txt && test ! -e never"
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+add_test(NAME cli.gen_case_rejects_unknown_field
+  COMMAND sh -c "echo '{\"obstcle\": {}}' > bad2.json && ! '$<TARGET_FILE:driver>' gen-case --config bad2.json --out never 2> err2.txt && grep -q \"unknown field 'obstcle'\" err2.txt"
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(cli.gen_case_rejects_out_of_range_field cli.gen_case_rejects_unknown_field
+                     PROPERTIES LABELS driver)

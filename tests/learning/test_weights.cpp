@@ -128,6 +128,19 @@ TEST_F(WeightsFile, PartialLoadTakesThePretrainedPerceptionLayers) {
   }
 }
 
+TEST_F(WeightsFile, CheckpointJsonRestoresWeightsAndStandardisation) {
+  PerceptionNet<float> net(PerceptionConfig{}, 3);
+  net.encoder.standardisation.mean.setConstant(-1.25f);
+  net.encoder.standardisation.std.setConstant(0.5f);
+  const nlohmann::json checkpoint = {{"net", net_to_json(net)}, {"step", 17}};
+  write_json_file(path("ck.json"), checkpoint);
+  PerceptionNet<float> resumed(PerceptionConfig{}, 4);
+  const nlohmann::json back = read_json_file(path("ck.json"));
+  load_net_json(back.at("net"), resumed, path("ck.json"));
+  expect_identical(net, resumed);
+  EXPECT_EQ(back.at("step"), 17);
+}
+
 TEST_F(WeightsFile, MissingTensorIsNamed) {
   PerceptionNet<float> net;
   nlohmann::json j = state_dict_to_json(net.parameters(), net.meta());

@@ -29,7 +29,8 @@ const MeshPreset& meshPreset(const std::string& name) {
   for (const MeshPreset& preset : meshPresets()) {
     if (preset.name == name) return preset;
   }
-  throw ConfigError("unknown mesh preset '" + name + "' (allowed: small, medium, paperCoarse, paperFine)");
+  throw ConfigError("unknown mesh preset '" + name +
+                    "' (allowed: small, medium, paperCoarse, paperFine)");
 }
 
 MeshParameters meshParameters(const MeshPreset& preset) {
@@ -101,8 +102,7 @@ void setEntry(std::string& dict, const std::string& key, const std::string& valu
     throw std::runtime_error(file.string() + ": template has no entry '" + key + "'");
   }
   const std::string padding = match[3].str();
-  dict.replace(match.position(0), match.length(0),
-               match[1].str() + key + padding + value + ";");
+  dict.replace(match.position(0), match.length(0), match[1].str() + key + padding + value + ";");
 }
 
 // Removes the sub-dictionary `name { ... }` (indented as in the template) from a dictionary text.
@@ -142,9 +142,9 @@ nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
     throw std::runtime_error("case template not found: " + options.templateDir.string());
   }
   if (!fs::exists(options.pluginDir / "libperceptFoam.so")) {
-    throw std::runtime_error("OpenFOAM plugin not found: " +
-                             (options.pluginDir / "libperceptFoam.so").string() +
-                             " (build the project, or set PERCEPTFOAM_LIB_DIR)");
+    throw std::runtime_error(
+        "OpenFOAM plugin not found: " + (options.pluginDir / "libperceptFoam.so").string() +
+        " (build the project, or set PERCEPTFOAM_LIB_DIR)");
   }
   fs::create_directories(outDir);
   for (const char* entry : {"0.orig", "constant", "system", "Allrun", "Allclean", "case.foam"}) {
@@ -211,7 +211,8 @@ nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
 
   // Motion: the obstacle's whole trajectory now; the agent's scripted moves (a coupled run's
   // driver appends more while the solver runs).
-  CommandFileWriter((outDir / "commands" / "obstacle.txt").string()).append(obstacleCommands(config));
+  CommandFileWriter((outDir / "commands" / "obstacle.txt").string())
+      .append(obstacleCommands(config));
   // A coupled case starts with no agent commands: `driver simulate --live` (or a learner)
   // sends them one move at a time while the solver waits.
   CommandFileWriter agentCommands((outDir / "commands" / "agent.txt").string());

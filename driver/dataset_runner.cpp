@@ -35,7 +35,8 @@ DataSetPlan dataSetPlan(const std::string& preset) {
   return plan;
 }
 
-std::vector<DataSetSpec> dataSetSpecs(const DataSetPlan& plan, const std::vector<std::string>& names) {
+std::vector<DataSetSpec> dataSetSpecs(const DataSetPlan& plan,
+                                      const std::vector<std::string>& names) {
   auto spec = [&](const std::string& name, const std::string& mode, std::uint64_t seed,
                   double length) {
     nlohmann::json config = {{"preset", plan.mesh},
@@ -81,7 +82,8 @@ fs::path makeDataSet(const DataSetSpec& spec, const DataSetRunOptions& options) 
     if (existing != wanted) {
       throw std::runtime_error(caseDir.string() +
                                " holds a case with another config; remove it or choose another "
-                               "--out (existing: " + existing.dump() + ")");
+                               "--out (existing: " +
+                               existing.dump() + ")");
     }
   } else {
     writeCase(spec.config, caseDir, defaultCaseWriterOptions());
@@ -141,7 +143,8 @@ std::vector<fs::path> makeDataSets(const std::vector<DataSetSpec>& specs,
     if (!e.empty()) failed += "\n  " + e;
   }
   if (!failed.empty()) {
-    throw std::runtime_error("dataset: some sets failed (run the same command again to resume):" + failed);
+    throw std::runtime_error("dataset: some sets failed (run the same command again to resume):" +
+                             failed);
   }
   return files;
 }

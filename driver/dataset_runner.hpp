@@ -21,9 +21,9 @@
 namespace perceptfoam {
 
 struct DataSetSpec {
-  std::string name;  // train, test1, ...
-  CaseConfig config;   // the case that produces it
-  double transient;  // simulated time discarded at the start
+  std::string name;   // train, test1, ...
+  CaseConfig config;  // the case that produces it
+  double transient;   // simulated time discarded at the start
 };
 
 struct DataSetPlan {
@@ -39,7 +39,8 @@ struct DataSetPlan {
 DataSetPlan dataSetPlan(const std::string& preset);
 
 // The five sets of a plan, or the named ones ("all" = every set).
-std::vector<DataSetSpec> dataSetSpecs(const DataSetPlan& plan, const std::vector<std::string>& names);
+std::vector<DataSetSpec> dataSetSpecs(const DataSetPlan& plan,
+                                      const std::vector<std::string>& names);
 
 struct DataSetRunOptions {
   std::filesystem::path outDir;

@@ -20,7 +20,9 @@ void addGenCaseCommand(CLI::App& app, const CommandLine& commandLine) {
   auto options = std::make_shared<Options>();
   CLI::App* command =
       app.add_subcommand("gen-case", "Write a runnable OpenFOAM case from a JSON config");
-  command->add_option("--config", options->config, "JSON config (every field optional; see --help-config)")
+  command
+      ->add_option("--config", options->config,
+                   "JSON config (every field optional; see --help-config)")
       ->check(CLI::ExistingFile);
   command->add_option("--out", options->out, "Case folder to create");
   command->add_flag("--force", options->force, "Replace an existing case folder");
@@ -56,8 +58,9 @@ void addSimulateCommand(CLI::App& app, const CommandLine& commandLine) {
   command->add_flag("--live", options->live,
                     "Send the agent's commands one move at a time through the coupling interface "
                     "(the case needs agent.waitForCommands true)");
-  command->add_option("--stall-timeout", options->run.stallTimeout,
-                      "Wall seconds without a new sample before the solver counts as hung")
+  command
+      ->add_option("--stall-timeout", options->run.stallTimeout,
+                   "Wall seconds without a new sample before the solver counts as hung")
       ->check(CLI::PositiveNumber);
   command->callback([options, caseDir, commandLine]() {
     options->commandLine = commandLine;
@@ -74,17 +77,20 @@ void addDataSetCommand(CLI::App& app, const CommandLine& commandLine) {
   };
   auto options = std::make_shared<Options>();
   CLI::App* command = app.add_subcommand(
-      "dataset", "Make the paper's data sets (obstacle moving, agent on the centreline), resumable");
+      "dataset",
+      "Make the paper's data sets (obstacle moving, agent on the centreline), resumable");
   command->add_option("--set", options->sets, "Sets to make: train test1 test2 test3 test4, or all")
       ->expected(1, -1);
   command->add_option("--preset", options->preset,
                       "reduced (train 1000 + tests 100 units), paper (5000 + 500), tiny (CI)");
   command->add_option("--mesh", options->mesh, "Mesh preset of the cases (small, medium, ...)");
-  command->add_option("--out", options->out, "Folder of the case folders and data files")->required();
+  command->add_option("--out", options->out, "Folder of the case folders and data files")
+      ->required();
   command->add_option("--jobs", options->jobs, "Sets run side by side (one serial solver per core)")
       ->check(CLI::Range(1, 64));
-  command->add_option("--stall-timeout", options->stallTimeout,
-                      "Wall seconds without a new sample before a solver counts as hung")
+  command
+      ->add_option("--stall-timeout", options->stallTimeout,
+                   "Wall seconds without a new sample before a solver counts as hung")
       ->check(CLI::PositiveNumber);
   command->callback([options, commandLine]() {
     DataSetPlan plan = dataSetPlan(options->preset);

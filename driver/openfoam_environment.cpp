@@ -21,10 +21,12 @@ double secondsSince(Clock::time_point start) {
 }
 
 // Runs a shell command line in the case with its runtime environment (caseEnvironment), waits.
-void runInCase(const fs::path& caseDir, const std::string& commandLine, const std::string& logName) {
+void runInCase(const fs::path& caseDir, const std::string& commandLine,
+               const std::string& logName) {
   const fs::path log = caseDir / logName;
-  ChildProcess process = ChildProcess::start(
-      {"/bin/sh", "-c", ". ./caseEnvironment && " + commandLine}, caseDir.string(), {}, log.string());
+  ChildProcess process =
+      ChildProcess::start({"/bin/sh", "-c", ". ./caseEnvironment && " + commandLine},
+                          caseDir.string(), {}, log.string());
   const ProcessStatus status = *process.waitFor(-1);
   if (!status.succeeded()) {
     throw SolverError(caseDir.string() + ": '" + commandLine + "' " + status.describe() +
@@ -76,11 +78,12 @@ void meshCase(const fs::path& caseDir) {
   runInCase(caseDir, "./Allrun mesh", "log.Allrun.mesh");
 }
 
-std::unique_ptr<ChildProcess> startSolver(const fs::path& caseDir, const SolverRunOptions& options) {
+std::unique_ptr<ChildProcess> startSolver(const fs::path& caseDir,
+                                          const SolverRunOptions& options) {
   const fs::path log = caseDir / options.logName;
-  return std::make_unique<ChildProcess>(ChildProcess::start(
-      {"/bin/sh", "-c", ". ./caseEnvironment && exec overPimpleDyMFoam"}, caseDir.string(), {},
-      log.string()));
+  return std::make_unique<ChildProcess>(
+      ChildProcess::start({"/bin/sh", "-c", ". ./caseEnvironment && exec overPimpleDyMFoam"},
+                          caseDir.string(), {}, log.string()));
 }
 
 OpenFoamEnvironment::OpenFoamEnvironment(fs::path caseDir, SolverRunOptions options)
@@ -143,10 +146,12 @@ std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
     if (tail_->lastIndex() && *tail_->lastIndex() >= untilIndex) break;
     if (!tail_->lastIndex() && secondsSince(lastCheck) > 0.5) {
       lastCheck = Clock::now();
-      if (const std::optional<std::string> failure = samplerLoadFailure(caseDir_ / options_.logName)) {
+      if (const std::optional<std::string> failure =
+              samplerLoadFailure(caseDir_ / options_.logName)) {
         close();
         throw SolverError("the pressureTaps function object of " + caseDir_.string() +
-                          " did not load, so the run would sample nothing; solver log:\n" + *failure);
+                          " did not load, so the run would sample nothing; solver log:\n" +
+                          *failure);
       }
     }
     const ProcessStatus status = solver_->poll();

@@ -27,7 +27,7 @@ class SolverError : public std::runtime_error {
 };
 
 struct SolverRunOptions {
-  double stallTimeout = 300.0;        // wall seconds without a new sample before "hung"
+  double stallTimeout = 300.0;  // wall seconds without a new sample before "hung"
   std::string logName = "log.overPimpleDyMFoam";
   std::string sampleFunction = "agentTaps";  // the pressureTaps function object's name
 };

@@ -43,9 +43,9 @@ class ProgressReporter {
                   "samples %zu",
                   prefix_.c_str(), simTime, endTime_, wall, perUnit, eta, samples);
     std::cerr << line << std::endl;
-    log_ << nlohmann::json{{"time", simTime}, {"endTime", endTime_}, {"wallSeconds", wall},
-                           {"wallSecondsPerUnit", perUnit}, {"etaSeconds", eta},
-                           {"samples", samples}}
+    log_ << nlohmann::json{{"time", simTime},     {"endTime", endTime_},
+                           {"wallSeconds", wall}, {"wallSecondsPerUnit", perUnit},
+                           {"etaSeconds", eta},   {"samples", samples}}
                 .dump()
          << std::endl;
   }
@@ -112,11 +112,12 @@ void runToEnd(const fs::path& caseDir, const SimulateOptions& options, const Cas
     if (!status.running()) {
       sampleCount += tail.poll().size();
       if (status.succeeded()) return;
-      throw SolverError("solver in " + caseDir.string() + " " + status.describe() + " at t = " +
-                        formatNumber(simTime) + "; last lines of " + log.string() + ":\n" +
-                        tailOfFile(log.string(), 30));
+      throw SolverError("solver in " + caseDir.string() + " " + status.describe() +
+                        " at t = " + formatNumber(simTime) + "; last lines of " + log.string() +
+                        ":\n" + tailOfFile(log.string(), 30));
     }
-    if (std::chrono::duration<double>(Clock::now() - lastSample).count() > options.run.stallTimeout &&
+    if (std::chrono::duration<double>(Clock::now() - lastSample).count() >
+            options.run.stallTimeout &&
         simTime < info.endTime - 1e-9) {
       solver->terminate();
       throw SolverError("solver in " + caseDir.string() + " produced no sample for " +
@@ -134,7 +135,8 @@ SimulateResult simulateCase(const fs::path& caseDir, const SimulateOptions& opti
   const CaseInfo info = readCaseInfo(caseDir);
   std::ifstream descriptionFile(caseDir / "perceptfoam.json");
   const nlohmann::json description = nlohmann::json::parse(descriptionFile);
-  const CaseConfig config = parseCaseConfig(description.at("config"), (caseDir / "perceptfoam.json").string());
+  const CaseConfig config =
+      parseCaseConfig(description.at("config"), (caseDir / "perceptfoam.json").string());
 
   const Clock::time_point start = Clock::now();
   meshCase(caseDir);
@@ -160,7 +162,8 @@ SimulateResult simulateCase(const fs::path& caseDir, const SimulateOptions& opti
   requireNoSampleGaps(merged, caseDir.string());
 
   result.dataFile = options.output.empty() ? caseDir / "samples.h5" : fs::path(options.output);
-  nlohmann::json manifest = makeManifest(description.at("config"), config.obstacle.seed, options.commandLine);
+  nlohmann::json manifest =
+      makeManifest(description.at("config"), config.obstacle.seed, options.commandLine);
   manifest["case"] = fs::absolute(caseDir).string();
   manifest["derived"] = description.at("derived");
   writeDataSet(result.dataFile.string(), merged.samples, manifest);

@@ -15,9 +15,9 @@
 namespace perceptfoam {
 
 struct SimulateOptions {
-  std::string output;                    // data file; default CASE/samples.h5
-  std::string label;                     // shown in progress lines (several runs side by side)
-  bool live = false;                     // feed the agent's moves one by one (coupling)
+  std::string output;  // data file; default CASE/samples.h5
+  std::string label;   // shown in progress lines (several runs side by side)
+  bool live = false;   // feed the agent's moves one by one (coupling)
   SolverRunOptions run;
   std::vector<std::string> commandLine;  // for the manifest
 };

@@ -48,73 +48,68 @@ Usage
 #ifndef commandedMotion_H
 #define commandedMotion_H
 
-#include "solidBodyMotionFunction.H"
 #include "DynamicList.H"
+#include "solidBodyMotionFunction.H"
 
-namespace Foam
-{
-namespace solidBodyMotionFunctions
-{
+namespace Foam {
+namespace solidBodyMotionFunctions {
 
-class commandedMotion : public solidBodyMotionFunction
-{
-public:
-    //- One line of the command file
-    struct moveCommand
-    {
-        scalar tStart;
-        scalar tEnd;
-        scalar yTarget;
-    };
+class commandedMotion : public solidBodyMotionFunction {
+ public:
+  //- One line of the command file
+  struct moveCommand {
+    scalar tStart;
+    scalar tEnd;
+    scalar yTarget;
+  };
 
-private:
-    // Settings (from the dictionary)
-    fileName commandFile_;
-    vector axis_;
-    scalar y0_;
-    scalar yMin_;
-    scalar yMax_;
-    bool waitForCommands_;
-    scalar commandTimeout_;
-    scalar pollInterval_;
+ private:
+  // Settings (from the dictionary)
+  fileName commandFile_;
+  vector axis_;
+  scalar y0_;
+  scalar yMin_;
+  scalar yMax_;
+  bool waitForCommands_;
+  scalar commandTimeout_;
+  scalar pollInterval_;
 
-    // State. transformation() is const in the base class; the commands are a
-    // cache of the file, so they are mutable.
-    mutable DynamicList<moveCommand> commands_;
-    mutable double fileModTime_;
+  // State. transformation() is const in the base class; the commands are a
+  // cache of the file, so they are mutable.
+  mutable DynamicList<moveCommand> commands_;
+  mutable double fileModTime_;
 
-    //- Parse the whole file (master only). Returns false if it does not exist.
-    //  A malformed or inconsistent line is a fatal error naming file and line.
-    bool parseFile(DynamicList<moveCommand>& commands) const;
+  //- Parse the whole file (master only). Returns false if it does not exist.
+  //  A malformed or inconsistent line is a fatal error naming file and line.
+  bool parseFile(DynamicList<moveCommand>& commands) const;
 
-    //- Re-read the file if it changed, and (when waiting is on) block until a
-    //  command covers time t. Collective: all ranks must call it.
-    void updateCommands(scalar t) const;
+  //- Re-read the file if it changed, and (when waiting is on) block until a
+  //  command covers time t. Collective: all ranks must call it.
+  void updateCommands(scalar t) const;
 
-    //- The last commanded time (-GREAT without commands)
-    scalar horizon() const;
+  //- The last commanded time (-GREAT without commands)
+  scalar horizon() const;
 
-    commandedMotion(const commandedMotion&) = delete;
-    void operator=(const commandedMotion&) = delete;
+  commandedMotion(const commandedMotion&) = delete;
+  void operator=(const commandedMotion&) = delete;
 
-public:
-    TypeName("commandedMotion");
+ public:
+  TypeName("commandedMotion");
 
-    commandedMotion(const dictionary& SBMFCoeffs, const Time& runTime);
+  commandedMotion(const dictionary& SBMFCoeffs, const Time& runTime);
 
-    virtual autoPtr<solidBodyMotionFunction> clone() const
-    {
-        return autoPtr<solidBodyMotionFunction>(new commandedMotion(SBMFCoeffs_, time_));
-    }
+  virtual autoPtr<solidBodyMotionFunction> clone() const {
+    return autoPtr<solidBodyMotionFunction>(new commandedMotion(SBMFCoeffs_, time_));
+  }
 
-    virtual ~commandedMotion() = default;
+  virtual ~commandedMotion() = default;
 
-    //- Position along the axis at time t from the commands read so far
-    scalar position(scalar t) const;
+  //- Position along the axis at time t from the commands read so far
+  scalar position(scalar t) const;
 
-    virtual septernion transformation() const;
+  virtual septernion transformation() const;
 
-    virtual bool read(const dictionary& SBMFCoeffs);
+  virtual bool read(const dictionary& SBMFCoeffs);
 };
 
 }  // namespace solidBodyMotionFunctions

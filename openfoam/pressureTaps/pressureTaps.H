@@ -53,65 +53,61 @@ Usage
 #include "scalarField.H"
 #include "vectorField.H"
 
-namespace Foam
-{
-namespace functionObjects
-{
+namespace Foam {
+namespace functionObjects {
 
-class pressureTaps : public fvMeshFunctionObject
-{
-    //- Forces and centre of one cylinder wall patch
-    struct cylinderState
-    {
-        vector centre;
-        vector force;
-    };
+class pressureTaps : public fvMeshFunctionObject {
+  //- Forces and centre of one cylinder wall patch
+  struct cylinderState {
+    vector centre;
+    vector force;
+  };
 
-    // Settings
-    word agentPatchName_;
-    word obstaclePatchName_;  // empty when there is none
-    label nTaps_;
-    scalar interval_;
-    scalar magUInf_;
-    scalar diameter_;
-    vector flowDir_;
-    vector liftDir_;
-    word pName_;
-    word UName_;
+  // Settings
+  word agentPatchName_;
+  word obstaclePatchName_;  // empty when there is none
+  label nTaps_;
+  scalar interval_;
+  scalar magUInf_;
+  scalar diameter_;
+  vector flowDir_;
+  vector liftDir_;
+  word pName_;
+  word UName_;
 
-    // State
-    label lastSampleIndex_;
-    autoPtr<OFstream> output_;
+  // State
+  label lastSampleIndex_;
+  autoPtr<OFstream> output_;
 
-    //- Patch index by name, fatal if missing or not a wall of the mesh
-    label patchIndex(const word& name) const;
+  //- Patch index by name, fatal if missing or not a wall of the mesh
+  label patchIndex(const word& name) const;
 
-    //- Area-weighted centre and pressure + viscous force of a patch (collective)
-    cylinderState cylinder(label patchi) const;
+  //- Area-weighted centre and pressure + viscous force of a patch (collective)
+  cylinderState cylinder(label patchi) const;
 
-    //- Pressure at the taps of the agent (collective; meaningful on master)
-    scalarField tapPressures(label patchi, const vector& centre) const;
+  //- Pressure at the taps of the agent (collective; meaningful on master)
+  scalarField tapPressures(label patchi, const vector& centre) const;
 
-    //- Open the output file for this run's start time and write its header
-    void openOutput();
+  //- Open the output file for this run's start time and write its header
+  void openOutput();
 
-    pressureTaps(const pressureTaps&) = delete;
-    void operator=(const pressureTaps&) = delete;
+  pressureTaps(const pressureTaps&) = delete;
+  void operator=(const pressureTaps&) = delete;
 
-public:
-    TypeName("pressureTaps");
+ public:
+  TypeName("pressureTaps");
 
-    pressureTaps(const word& name, const Time& runTime, const dictionary& dict);
+  pressureTaps(const word& name, const Time& runTime, const dictionary& dict);
 
-    virtual ~pressureTaps() = default;
+  virtual ~pressureTaps() = default;
 
-    virtual bool read(const dictionary& dict);
+  virtual bool read(const dictionary& dict);
 
-    //- Take a sample when the time is a multiple of the interval
-    virtual bool execute();
+  //- Take a sample when the time is a multiple of the interval
+  virtual bool execute();
 
-    //- Samples are written in execute(); nothing to do here
-    virtual bool write();
+  //- Samples are written in execute(); nothing to do here
+  virtual bool write();
 };
 
 }  // namespace functionObjects

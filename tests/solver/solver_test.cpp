@@ -37,12 +37,12 @@ std::string readAll(const fs::path& path) {
 void addForceCoeffs(const fs::path& caseDir, const std::string& patch, const std::string& cofR) {
   const fs::path controlDict = caseDir / "system" / "controlDict";
   std::string text = readAll(controlDict);
-  const std::string entry = "functions\n{\n    coeffs_" + patch +
-                            "\n    {\n        type forceCoeffs; libs (\"libforces.so\"); patches (" +
-                            patch +
-                            "); rho rhoInf; rhoInf 1; magUInf 1; lRef 1; Aref 1; CofR " + cofR +
-                            "; liftDir (0 1 0); dragDir (1 0 0); pitchAxis (0 0 1);\n"
-                            "        writeControl timeStep; writeInterval 1;\n    }\n";
+  const std::string entry =
+      "functions\n{\n    coeffs_" + patch +
+      "\n    {\n        type forceCoeffs; libs (\"libforces.so\"); patches (" + patch +
+      "); rho rhoInf; rhoInf 1; magUInf 1; lRef 1; Aref 1; CofR " + cofR +
+      "; liftDir (0 1 0); dragDir (1 0 0); pitchAxis (0 0 1);\n"
+      "        writeControl timeStep; writeInterval 1;\n    }\n";
   text.replace(text.find("functions\n{\n"), 12, entry);
   std::ofstream(controlDict) << text;
 }
@@ -96,16 +96,17 @@ TEST(TwoCylinderRun, SamplesEveryTenthAndFollowsCommandedMoves) {
     ASSERT_TRUE(agentForces.count(k)) << "forceCoeffs has no value at t = " << s.time;
     EXPECT_NEAR(s.agentCd, agentForces.at(k).first, 1e-6 * std::abs(agentForces.at(k).first));
     EXPECT_NEAR(s.agentCl, agentForces.at(k).second, 1e-6);
-    EXPECT_NEAR(s.obstacleCd, obstacleForces.at(k).first, 1e-6 * std::abs(obstacleForces.at(k).first));
+    EXPECT_NEAR(s.obstacleCd, obstacleForces.at(k).first,
+                1e-6 * std::abs(obstacleForces.at(k).first));
     EXPECT_NEAR(s.obstacleCl, obstacleForces.at(k).second, 1e-6);
   }
   // End of each move is the target; the hold between moves keeps y fixed.
-  EXPECT_NEAR(merged.samples[14].agentY, 0.5, 1e-9);                    // t = 1.5
+  EXPECT_NEAR(merged.samples[14].agentY, 0.5, 1e-9);  // t = 1.5
   for (int i = 14; i <= 19; ++i) EXPECT_NEAR(merged.samples[i].agentY, 0.5, 1e-9);
-  EXPECT_NEAR(merged.samples[25].agentY, -0.2, 1e-9);                   // t = 2.6
-  EXPECT_NEAR(merged.samples[29].agentY, -0.2, 1e-9);                   // held to the end
+  EXPECT_NEAR(merged.samples[25].agentY, -0.2, 1e-9);  // t = 2.6
+  EXPECT_NEAR(merged.samples[29].agentY, -0.2, 1e-9);  // held to the end
   // Half-cosine: halfway through the first move the agent is halfway, moving fastest.
-  EXPECT_NEAR(merged.samples[9].agentY, 0.25, 1e-9);                    // t = 1.0
+  EXPECT_NEAR(merged.samples[9].agentY, 0.25, 1e-9);  // t = 1.0
 
   EXPECT_TRUE(fs::exists(result.dataFile));
   EXPECT_TRUE(fs::exists(result.dataFile.string() + ".manifest.json"));
@@ -131,9 +132,9 @@ TEST(TwoCylinderRun, ResumeAfterKillContinuesWithoutGapOrDuplicate) {
 
   // Interrupted: the driver (and with it the solver) is killed after t = 1.5.
   const fs::path caseDir = writeTestCase(config);
-  ChildProcess driver = ChildProcess::start(
-      {PERCEPTFOAM_DRIVER_EXECUTABLE, "simulate", "--case", caseDir.string()}, caseDir.string(), {},
-      (caseDir / "log.driver").string());
+  ChildProcess driver =
+      ChildProcess::start({PERCEPTFOAM_DRIVER_EXECUTABLE, "simulate", "--case", caseDir.string()},
+                          caseDir.string(), {}, (caseDir / "log.driver").string());
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(5);
   const fs::path samplesDir = caseDir / "postProcessing" / "agentTaps";
   while (true) {
@@ -330,8 +331,9 @@ TEST(Coupling, LiveMovesReachTheirTargetsWithoutRestart) {
   environment.close();
 
   // The solver waited at the end of the first move instead of running past it.
-  EXPECT_NE(readAll(caseDir / "log.overPimpleDyMFoam").find("commandedMotion: waiting for a command"),
-            std::string::npos);
+  EXPECT_NE(
+      readAll(caseDir / "log.overPimpleDyMFoam").find("commandedMotion: waiting for a command"),
+      std::string::npos);
 }
 
 TEST(Coupling, SolverWaitingForACommandThatNeverComesTimesOut) {
@@ -401,8 +403,8 @@ TEST(GenCase, GeneratedDictionariesParseWithFoamDictionary) {
           {"/bin/sh", "-c", ". ./caseEnvironment && foamDictionary -expand " + std::string(dict)},
           caseDir.string(), {}, (caseDir / "log.foamDictionary").string());
       const ProcessStatus status = *check.waitFor(-1);
-      EXPECT_TRUE(status.succeeded())
-          << geometry << " " << dict << ": " << tailOfFile((caseDir / "log.foamDictionary").string(), 10);
+      EXPECT_TRUE(status.succeeded()) << geometry << " " << dict << ": "
+                                      << tailOfFile((caseDir / "log.foamDictionary").string(), 10);
     }
     const std::string dynamicMeshDict = readAll(caseDir / "constant" / "dynamicMeshDict");
     EXPECT_EQ(dynamicMeshDict.find("agentZone") != std::string::npos,

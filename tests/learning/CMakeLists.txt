@@ -30,3 +30,13 @@ foreach(candidate /usr/bin/python3 python3)
     break()
   endif()
 endforeach()
+
+# Where libtorch is installed (Debian libtorch-dev; not in CI): the twin in libtorch itself.
+find_package(Torch QUIET)
+if(Torch_FOUND)
+  add_executable(learning_test_libtorch_twin test_libtorch_twin.cpp)
+  target_link_libraries(learning_test_libtorch_twin PRIVATE perceptfoam_learning GTest::gtest_main
+                                                            ${TORCH_LIBRARIES})
+  perceptfoam_warnings(learning_test_libtorch_twin)
+  gtest_discover_tests(learning_test_libtorch_twin PROPERTIES LABELS learning DISCOVERY_TIMEOUT 60)
+endif()

@@ -35,6 +35,15 @@ add_library(driver_openfoam STATIC
 target_link_libraries(driver_openfoam PUBLIC driver_core)
 perceptfoam_warnings(driver_openfoam)
 
-add_executable(driver main.cpp fluid_commands.cpp)
-target_link_libraries(driver PRIVATE driver_openfoam)
+add_executable(driver main.cpp fluid_commands.cpp learning_commands.cpp)
+target_link_libraries(driver PRIVATE driver_openfoam driver_learning)
 perceptfoam_warnings(driver)
+
+# The learning stages (pretrain, perceive): where data sets meet the learning module.
+add_library(driver_learning STATIC
+  training_common.cpp
+  pretrain.cpp
+  perceive.cpp
+)
+target_link_libraries(driver_learning PUBLIC driver_core perceptfoam_learning)
+perceptfoam_warnings(driver_learning)

@@ -13,6 +13,8 @@ int main(int argc, char** argv) {
   perceptfoam::addGenCaseCommand(app, commandLine);
   perceptfoam::addSimulateCommand(app, commandLine);
   perceptfoam::addDataSetCommand(app, commandLine);
+  perceptfoam::addPretrainCommand(app, commandLine);
+  perceptfoam::addPerceiveCommand(app, commandLine);
 
   try {
     app.parse(argc, argv);  // runs the chosen subcommand's callback

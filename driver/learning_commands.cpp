@@ -18,8 +18,9 @@ void addPretrainCommand(CLI::App& app, const CommandLine& commandLine) {
       "pretrain", "Self-supervised pretraining of the perception network (SPEC 4), resumable");
   command->add_option("--data", options->run.data, "Training data set (e.g. DIR/train.h5)");
   command->add_option("--out", options->run.out, "Run folder (encoder.json, loss.jsonl, ...)");
-  command->add_option("--config", options->run.configPath,
-                      "JSON config (every field optional; see --help-config)")
+  command
+      ->add_option("--config", options->run.configPath,
+                   "JSON config (every field optional; see --help-config)")
       ->check(CLI::ExistingFile);
   command->add_flag("--resume", options->run.resume,
                     "Continue from RUN/checkpoint.json (same results as an uninterrupted run)");
@@ -57,8 +58,9 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
                       "Weights file of `driver pretrain` (RUN/encoder.json); without it only the "
                       "baseline is trained");
   command->add_option("--out", options->run.out, "Run folder (log.jsonl, summary.json, PNGs)");
-  command->add_option("--config", options->run.configPath,
-                      "JSON config (every field optional; see --help-config)")
+  command
+      ->add_option("--config", options->run.configPath,
+                   "JSON config (every field optional; see --help-config)")
       ->check(CLI::ExistingFile);
   command->add_option("--seeds", options->seeds, "Seeds per agent (overrides the config)")
       ->check(CLI::Range(1, 1000));
@@ -71,7 +73,8 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
       return;
     }
     if (options->run.train.empty()) throw std::runtime_error("perceive: --train FILE is required");
-    if (options->run.tests.empty()) throw std::runtime_error("perceive: --test FILE... is required");
+    if (options->run.tests.empty())
+      throw std::runtime_error("perceive: --test FILE... is required");
     if (options->run.out.empty()) throw std::runtime_error("perceive: --out RUN is required");
     if (options->seeds > 0) options->run.seeds = options->seeds;
     options->run.commandLine = commandLine;

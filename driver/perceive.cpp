@@ -28,22 +28,51 @@ const char* kHead = "perception";
 
 const std::vector<TrainingField>& perceiveFields() {
   static const std::vector<TrainingField> fields = {
-      {"window", FieldKind::Integer, {1, 100000}, {}, "frames per input window w (100 = 10 time units)"},
-      {"labelLag", FieldKind::Integer, {0, 100000}, {},
+      {"window",
+       FieldKind::Integer,
+       {1, 100000},
+       {},
+       "frames per input window w (100 = 10 time units)"},
+      {"labelLag",
+       FieldKind::Integer,
+       {0, 100000},
+       {},
        "target: obstacle y this many frames before the window's last frame (100 = 10 units)"},
-      {"head", FieldKind::IntList, {1, 4096}, {}, "output sizes of the Linear layers on h, the last must be 1"},
+      {"head",
+       FieldKind::IntList,
+       {1, 4096},
+       {},
+       "output sizes of the Linear layers on h, the last must be 1"},
       {"headActivation", FieldKind::Choice, {}, {"relu", "tanh"}, "activation between head layers"},
-      {"batchSize", FieldKind::Integer, {1, 65536}, {}, "windows per optimiser step (a multiple of chunks)"},
+      {"batchSize",
+       FieldKind::Integer,
+       {1, 65536},
+       {},
+       "windows per optimiser step (a multiple of chunks)"},
       {"chunks", FieldKind::Integer, {1, 65536}, {}, "runs of neighbouring windows per batch"},
       {"steps", FieldKind::Integer, {1, 100000000}, {}, "optimiser steps of each agent"},
       {"learningRate", FieldKind::Number, {0, 1, true, false}, {}, "Adam learning rate"},
       {"weightDecay", FieldKind::Number, {0, 1}, {}, "Adam L2 weight decay"},
       {"gradClip", FieldKind::Number, {0, 1e6}, {}, "global gradient-norm clip (0 = off)"},
-      {"trainEncoder", FieldKind::Bool, {}, {},
+      {"trainEncoder",
+       FieldKind::Bool,
+       {},
+       {},
        "train encoder + GRU with the head (false: only the head, a linear probe)"},
-      {"evalEvery", FieldKind::Integer, {1, 100000000}, {}, "steps between evaluations on all test sets"},
-      {"evalStride", FieldKind::Integer, {1, 100000}, {}, "frames between scored test windows (1 = every window)"},
-      {"trainEvalWindows", FieldKind::Integer, {1, 10000000}, {},
+      {"evalEvery",
+       FieldKind::Integer,
+       {1, 100000000},
+       {},
+       "steps between evaluations on all test sets"},
+      {"evalStride",
+       FieldKind::Integer,
+       {1, 100000},
+       {},
+       "frames between scored test windows (1 = every window)"},
+      {"trainEvalWindows",
+       FieldKind::Integer,
+       {1, 10000000},
+       {},
        "evenly spaced training windows scored for the train MSE"},
       {"seeds", FieldKind::Integer, {1, 1000}, {}, "seeds per agent (seed, seed + 1, ...)"},
       {"seed", FieldKind::Seed, {}, {}, "first seed: head and baseline initialisation, data order"},
@@ -53,7 +82,7 @@ const std::vector<TrainingField>& perceiveFields() {
 }
 
 struct Scores {
-  std::vector<double> mse;                     // per test set
+  std::vector<double> mse;                      // per test set
   std::vector<std::vector<double>> prediction;  // per test set, per scored window
   double mean = 0;
 };
@@ -123,14 +152,22 @@ double spreadOf(const std::vector<double>& v) {
 }  // namespace
 
 json PerceiveConfig::toJson() const {
-  return {{"window", window},         {"labelLag", labelLag},
-          {"head", head},             {"headActivation", headActivation},
-          {"batchSize", batchSize},   {"chunks", chunks},
-          {"steps", steps},           {"learningRate", learningRate},
-          {"weightDecay", weightDecay}, {"gradClip", gradClip},
-          {"trainEncoder", trainEncoder}, {"evalEvery", evalEvery},
-          {"evalStride", evalStride}, {"trainEvalWindows", trainEvalWindows},
-          {"seeds", seeds},           {"seed", seed},
+  return {{"window", window},
+          {"labelLag", labelLag},
+          {"head", head},
+          {"headActivation", headActivation},
+          {"batchSize", batchSize},
+          {"chunks", chunks},
+          {"steps", steps},
+          {"learningRate", learningRate},
+          {"weightDecay", weightDecay},
+          {"gradClip", gradClip},
+          {"trainEncoder", trainEncoder},
+          {"evalEvery", evalEvery},
+          {"evalStride", evalStride},
+          {"trainEvalWindows", trainEvalWindows},
+          {"seeds", seeds},
+          {"seed", seed},
           {"threads", threads}};
 }
 
@@ -157,8 +194,8 @@ PerceiveConfig parsePerceiveConfig(const json& j, const std::string& source) {
   if (c.head.back() != 1)
     r.fail("field 'head' = " + json(c.head).dump() + " must end with 1 (the obstacle's y)");
   if (c.batchSize % c.chunks != 0)
-    r.fail("field 'batchSize' = " + std::to_string(c.batchSize) + " must be a multiple of 'chunks' = " +
-           std::to_string(c.chunks));
+    r.fail("field 'batchSize' = " + std::to_string(c.batchSize) +
+           " must be a multiple of 'chunks' = " + std::to_string(c.chunks));
   return c;
 }
 
@@ -166,15 +203,19 @@ PerceiveConfig loadPerceiveConfig(const std::string& path) {
   return parsePerceiveConfig(readConfigObject(path), path);
 }
 
-std::string perceiveConfigFieldTable() { return fieldTable(perceiveFields(), PerceiveConfig{}.toJson()); }
+std::string perceiveConfigFieldTable() {
+  return fieldTable(perceiveFields(), PerceiveConfig{}.toJson());
+}
 
 PerceiveResult runPerceive(const PerceiveOptions& options) {
   std::ostream& progress = options.progress ? *options.progress : std::cerr;
   const Stopwatch wall;
   if (options.out.empty()) throw TrainingError("perceive: --out RUN is required");
-  if (options.tests.empty()) throw TrainingError("perceive: at least one --test data set is required");
-  PerceiveConfig config = options.configPath.empty() ? parsePerceiveConfig(json::object(), "<defaults>")
-                                                     : loadPerceiveConfig(options.configPath);
+  if (options.tests.empty())
+    throw TrainingError("perceive: at least one --test data set is required");
+  PerceiveConfig config = options.configPath.empty()
+                              ? parsePerceiveConfig(json::object(), "<defaults>")
+                              : loadPerceiveConfig(options.configPath);
   if (options.seeds > 0) config.seeds = options.seeds;
   learning::set_num_threads(config.threads);
   if (!options.pretrained.empty() && !fs::exists(options.pretrained))
@@ -186,12 +227,14 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
   const auto checkSet = [&](const Series& s) {
     const int needed = std::max(w, lag + 1);
     if (s.frames() < needed)
-      throw TrainingError(s.path + ": has " + std::to_string(s.frames()) + " samples; a window of " +
-                          std::to_string(w) + " frames with its label " + std::to_string(lag) +
-                          " frames before the window's end needs at least " + std::to_string(needed));
+      throw TrainingError(s.path + ": has " + std::to_string(s.frames()) +
+                          " samples; a window of " + std::to_string(w) + " frames with its label " +
+                          std::to_string(lag) + " frames before the window's end needs at least " +
+                          std::to_string(needed));
     for (double y : s.obstacleY)
       if (!std::isfinite(y))
-        throw TrainingError(s.path + ": obstacle_y has non-finite values (no obstacle in this data set?)");
+        throw TrainingError(s.path +
+                            ": obstacle_y has non-finite values (no obstacle in this data set?)");
   };
   const Series train = loadSeries(options.train, 200);
   checkSet(train);
@@ -212,20 +255,26 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
   const int lastStart = train.frames() - w;
   const Labelled trainEval =
       labelled(train, evenlySpaced(firstStart, lastStart, config.trainEvalWindows), w, lag);
-  Mat<float> allLabels(1, train.frames());  // label of the window starting at s: index s + w - 1 - lag
+  Mat<float> allLabels(1,
+                       train.frames());  // label of the window starting at s: index s + w - 1 - lag
   for (int i = 0; i < train.frames(); ++i) allLabels(0, i) = float(train.obstacleY[size_t(i)]);
 
   // ---- Output folder and manifest ----
   fs::create_directories(options.out);
-  const auto file = [&](const std::string& name) { return (fs::path(options.out) / name).string(); };
+  const auto file = [&](const std::string& name) {
+    return (fs::path(options.out) / name).string();
+  };
   const std::string logPath = file("log.jsonl");
   fs::remove(logPath);
   json manifest = makeManifest(config.toJson(), config.seed, options.commandLine);
   manifest["stage"] = "perceive";
   manifest["pretrained"] = options.pretrained.empty() ? json(nullptr) : json(options.pretrained);
-  manifest["train"] = {{"path", train.path}, {"samples", train.frames()}, {"manifest", train.manifest}};
+  manifest["train"] = {
+      {"path", train.path}, {"samples", train.frames()}, {"manifest", train.manifest}};
   for (const Series& s : tests)
-    manifest["tests"].push_back({{"path", s.path}, {"name", s.name}, {"samples", s.frames()},
+    manifest["tests"].push_back({{"path", s.path},
+                                 {"name", s.name},
+                                 {"samples", s.frames()},
                                  {"scoredWindows", testData[&s - tests.data()].starts.size()},
                                  {"manifest", s.manifest}});
   writeJsonAtomically(file("manifest.json"), manifest);
@@ -236,18 +285,20 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
   if (!options.pretrained.empty()) agentNames.push_back("pretrained");
   agentNames.push_back("baseline");
 
-  progress << "perceive: " << train.path << ": " << (lastStart - firstStart + 1) << " training windows; "
-           << testData.size() << " test sets (" << testData[0].starts.size() << " windows in "
-           << tests[0].name << "); " << config.seeds << " seeds x " << agentNames.size() << " agents x "
-           << config.steps << " steps, window " << w << ", label lag " << lag << "\n";
+  progress << "perceive: " << train.path << ": " << (lastStart - firstStart + 1)
+           << " training windows; " << testData.size() << " test sets ("
+           << testData[0].starts.size() << " windows in " << tests[0].name << "); " << config.seeds
+           << " seeds x " << agentNames.size() << " agents x " << config.steps << " steps, window "
+           << w << ", label lag " << lag << "\n";
 
   PerceiveResult result;
   json summary = {{"agents", json::object()}, {"tests", json::array()}};
   for (const Series& s : tests) summary["tests"].push_back(s.name);
   json predictions = {{"tests", json::object()}, {"agents", json::object()}};
   for (size_t t = 0; t < tests.size(); ++t)
-    predictions["tests"][tests[t].name] = {
-        {"time", tests[t].time}, {"obstacle_y", tests[t].obstacleY}, {"label_time", testData[t].times}};
+    predictions["tests"][tests[t].name] = {{"time", tests[t].time},
+                                           {"obstacle_y", tests[t].obstacleY},
+                                           {"label_time", testData[t].times}};
 
   const long long totalSteps = (long long)config.seeds * config.steps;
   const Stopwatch loopClock;
@@ -261,22 +312,24 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
       agents.push_back(std::move(a));
     }
     if (!options.pretrained.empty()) {
-      learning::load_weights(options.pretrained, *agents[0].net, learning::LoadOptions{{"encoder", "gru"}});
+      learning::load_weights(options.pretrained, *agents[0].net,
+                             learning::LoadOptions{{"encoder", "gru"}});
       agents[1].net->encoder.standardisation = agents[0].net->encoder.standardisation;
     } else {
       agents[0].net->encoder.standardisation = learning::Standardisation<float>::fit(train.p);
     }
     for (Agent& a : agents) {
       const auto params = config.trainEncoder ? a.net->parameters() : a.net->head_parameters(kHead);
-      a.adam = std::make_unique<learning::Adam<float>>(
-          std::vector<learning::ParamGroup<float>>{{params, config.learningRate, config.weightDecay}});
+      a.adam = std::make_unique<learning::Adam<float>>(std::vector<learning::ParamGroup<float>>{
+          {params, config.learningRate, config.weightDecay}});
     }
     learning::Rng rng(seed ^ 0xD1B54A32D192ED03ULL);
     BatchSchedule schedule(firstStart, lastStart, config.batchSize / config.chunks, config.chunks);
 
     const auto evaluateAll = [&](int step) {
       for (Agent& a : agents) {
-        json line = {{"step", step}, {"agent", a.name}, {"seed", seed}, {"epoch", schedule.epoch()}};
+        json line = {
+            {"step", step}, {"agent", a.name}, {"seed", seed}, {"epoch", schedule.epoch()}};
         line["train_loss"] = a.lossN ? json(a.lossSum / a.lossN) : json(nullptr);
         a.lossSum = 0, a.lossN = 0;
         a.lastTrainMse = score(*a.net, trainEval, w, nullptr);
@@ -298,8 +351,10 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
         line["test_rmse_mean"] = std::sqrt(mean);
         a.lastTestMse = mean;
         if (mean < a.best) {
-          a.best = mean, a.bestStep = step, a.bestRmse = std::sqrt(mean), a.trainMseAtBest = a.lastTrainMse;
-          a.bestPredictions = {{"seed", seed}, {"step", step}, {"test_mse", mse}, {"prediction", pred}};
+          a.best = mean, a.bestStep = step, a.bestRmse = std::sqrt(mean),
+          a.trainMseAtBest = a.lastTrainMse;
+          a.bestPredictions = {
+              {"seed", seed}, {"step", step}, {"test_mse", mse}, {"prediction", pred}};
         }
         appendJsonLine(logPath, line);
       }
@@ -310,10 +365,12 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
       const std::vector<int> starts = schedule.next(rng);
       const auto batch = learning::make_window_batch(train.p, starts, w);
       Mat<float> labels(1, Eigen::Index(starts.size()));
-      for (size_t b = 0; b < starts.size(); ++b) labels(0, Eigen::Index(b)) = allLabels(0, starts[b] + w - 1 - lag);
+      for (size_t b = 0; b < starts.size(); ++b)
+        labels(0, Eigen::Index(b)) = allLabels(0, starts[b] + w - 1 - lag);
       for (Agent& a : agents) {
         a.adam->zero_grad();
-        const Mat<float> h = config.trainEncoder ? a.net->hidden(batch) : a.net->hidden_infer(batch);
+        const Mat<float> h =
+            config.trainEncoder ? a.net->hidden(batch) : a.net->hidden_infer(batch);
         Mat<float> dy;
         const float loss = learning::mse(a.net->head(kHead, h), labels, &dy);
         if (!std::isfinite(loss))
@@ -321,7 +378,8 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
                               std::to_string(step) + " (lower learningRate?)");
         const Mat<float> dh = a.net->head_backward(kHead, dy);
         if (config.trainEncoder) a.net->hidden_backward(dh);
-        learning::clip_grad_norm(a.adam->parameters(), config.gradClip > 0 ? config.gradClip : kInf);
+        learning::clip_grad_norm(a.adam->parameters(),
+                                 config.gradClip > 0 ? config.gradClip : kInf);
         a.adam->step();
         a.lossSum += loss, ++a.lossN;
       }
@@ -335,9 +393,10 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
         text << "perceive: seed " << seed << " step " << step << "/" << config.steps << " epoch "
              << schedule.epoch();
         for (const Agent& a : agents)
-          text << " | " << a.name << " train " << a.lastTrainMse << " test " << a.lastTestMse << " (best "
-               << a.best << ")";
-        text << " | " << rate << " steps/s, ETA " << formatDuration(double(totalSteps - done) / rate) << "\n";
+          text << " | " << a.name << " train " << a.lastTrainMse << " test " << a.lastTestMse
+               << " (best " << a.best << ")";
+        text << " | " << rate << " steps/s, ETA "
+             << formatDuration(double(totalSteps - done) / rate) << "\n";
         progress << text.str() << std::flush;
       }
     }
@@ -361,8 +420,8 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
   // ---- Summary ----
   std::ostringstream text;
   text.precision(4);
-  text << "perceive: minimum mean test MSE over " << testData.size() << " test sets, " << config.seeds
-       << " seeds (mean +- sample std; RMSE of the mean)\n";
+  text << "perceive: minimum mean test MSE over " << testData.size() << " test sets, "
+       << config.seeds << " seeds (mean +- sample std; RMSE of the mean)\n";
   for (auto& [name, r] : result.agents) {
     r.mean = meanOf(r.minTestMse);
     r.spread = spreadOf(r.minTestMse);
@@ -380,7 +439,8 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
     const auto& p = result.agents["pretrained"];
     const auto& b = result.agents["baseline"];
     std::vector<double> ratios;
-    for (size_t i = 0; i < p.minTestMse.size(); ++i) ratios.push_back(b.minTestMse[i] / p.minTestMse[i]);
+    for (size_t i = 0; i < p.minTestMse.size(); ++i)
+      ratios.push_back(b.minTestMse[i] / p.minTestMse[i]);
     result.ratio = b.mean / p.mean;
     summary["ratioOfMeans"] = result.ratio;
     summary["ratioPerSeed"] = ratios;
@@ -400,7 +460,8 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
     const std::string problem = runPlotScript("plot_perceive.py", {options.out});
     if (!problem.empty()) progress << "perceive: warning: no PNG figures (" << problem << ")\n";
   }
-  progress << "perceive: wrote " << options.out << " in " << formatDuration(result.wallSeconds) << "\n";
+  progress << "perceive: wrote " << options.out << " in " << formatDuration(result.wallSeconds)
+           << "\n";
   return result;
 }
 

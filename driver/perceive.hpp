@@ -71,7 +71,7 @@ struct PerceiveAgentResult {
 
 struct PerceiveResult {
   std::map<std::string, PerceiveAgentResult> agents;  // "pretrained", "baseline"
-  double ratio = 0;        // mean baseline / mean pretrained (0 without a pretrained agent)
+  double ratio = 0;  // mean baseline / mean pretrained (0 without a pretrained agent)
   double wallSeconds = 0;
 };
 

@@ -17,41 +17,87 @@
 
 namespace perceptfoam {
 namespace fs = std::filesystem;
-using nlohmann::json;
 using learning::Mat;
+using nlohmann::json;
 
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr int kFuture = 2;                 // z_{t+1}, z_{t+2}
-constexpr int kEvaluationBatch = 256;      // windows per validation forward
+constexpr int kFuture = 2;             // z_{t+1}, z_{t+2}
+constexpr int kEvaluationBatch = 256;  // windows per validation forward
 const char* kCheckpointFormat = "perceptfoam pretrain checkpoint v1";
 
 const std::vector<TrainingField>& pretrainFields() {
   static const std::vector<TrainingField> fields = {
-      {"window", FieldKind::Integer, {1, 100000}, {}, "frames per window w (100 = 10 time units at 10 Hz)"},
-      {"batchSize", FieldKind::Integer, {1, 65536}, {}, "windows per optimiser step (a multiple of chunks)"},
-      {"chunks", FieldKind::Integer, {1, 65536}, {},
-       "runs of neighbouring windows per batch (frames shared inside a run; more runs = less correlated batches)"},
+      {"window",
+       FieldKind::Integer,
+       {1, 100000},
+       {},
+       "frames per window w (100 = 10 time units at 10 Hz)"},
+      {"batchSize",
+       FieldKind::Integer,
+       {1, 65536},
+       {},
+       "windows per optimiser step (a multiple of chunks)"},
+      {"chunks",
+       FieldKind::Integer,
+       {1, 65536},
+       {},
+       "runs of neighbouring windows per batch (frames shared inside a run; more runs = less "
+       "correlated batches)"},
       {"steps", FieldKind::Integer, {1, 100000000}, {}, "optimiser steps"},
-      {"learningRate", FieldKind::Number, {0, 1, true, false}, {}, "Adam learning rate (peak, with a schedule)"},
-      {"lrSchedule", FieldKind::Choice, {}, {"constant", "cosine"}, "constant, or cosine decay to 0 at the last step"},
+      {"learningRate",
+       FieldKind::Number,
+       {0, 1, true, false},
+       {},
+       "Adam learning rate (peak, with a schedule)"},
+      {"lrSchedule",
+       FieldKind::Choice,
+       {},
+       {"constant", "cosine"},
+       "constant, or cosine decay to 0 at the last step"},
       {"warmupSteps", FieldKind::Integer, {0, 100000000}, {}, "linear warm-up steps (< steps)"},
       {"weightDecay", FieldKind::Number, {0, 1}, {}, "Adam L2 weight decay"},
       {"gradClip", FieldKind::Number, {0, 1e6}, {}, "global gradient-norm clip (0 = off)"},
-      {"target", FieldKind::Choice, {}, {"stop_gradient", "ema", "full_gradient"},
-       "targets z_{t+1}, z_{t+2}: stop-gradient (SimSiam), EMA encoder (BYOL/SPR), or full gradient"},
+      {"target",
+       FieldKind::Choice,
+       {},
+       {"stop_gradient", "ema", "full_gradient"},
+       "targets z_{t+1}, z_{t+2}: stop-gradient (SimSiam), EMA encoder (BYOL/SPR), or full "
+       "gradient"},
       {"emaDecay", FieldKind::Number, {0, 1, false, true}, {}, "EMA target: decay per step"},
-      {"validationFraction", FieldKind::Number, {0, 0.9}, {},
+      {"validationFraction",
+       FieldKind::Number,
+       {0, 0.9},
+       {},
        "last fraction of the series (in time) held out for validation (0 = none)"},
-      {"validationWindows", FieldKind::Integer, {1, 10000000}, {},
+      {"validationWindows",
+       FieldKind::Integer,
+       {1, 10000000},
+       {},
        "at most this many evenly spaced validation windows are scored"},
-      {"logEvery", FieldKind::Integer, {1, 100000000}, {}, "steps per loss.jsonl line (and validation)"},
-      {"checkpointEvery", FieldKind::Integer, {1, 100000000}, {}, "steps per checkpoint (a multiple of logEvery)"},
+      {"logEvery",
+       FieldKind::Integer,
+       {1, 100000000},
+       {},
+       "steps per loss.jsonl line (and validation)"},
+      {"checkpointEvery",
+       FieldKind::Integer,
+       {1, 100000000},
+       {},
+       "steps per checkpoint (a multiple of logEvery)"},
       {"seed", FieldKind::Seed, {}, {}, "initialisation and data order"},
-      {"perTapStandardisation", FieldKind::Bool, {}, {},
-       "standardise each tap on its own (default: one mean/std over all taps, keeps the shape round the cylinder)"},
-      {"threads", FieldKind::Integer, {1, 256}, {}, "threads of the learning module (results do not depend on it)"},
+      {"perTapStandardisation",
+       FieldKind::Bool,
+       {},
+       {},
+       "standardise each tap on its own (default: one mean/std over all taps, keeps the shape "
+       "round the cylinder)"},
+      {"threads",
+       FieldKind::Integer,
+       {1, 256},
+       {},
+       "threads of the learning module (results do not depend on it)"},
   };
   return fields;
 }
@@ -74,9 +120,9 @@ struct Accumulator {
   }
 };
 
-learning::PretrainStats evaluate(const learning::PerceptionNet<float>& net, const Mat<float>& series,
-                                 const std::vector<int>& starts, int window,
-                                 learning::TargetMode mode,
+learning::PretrainStats evaluate(const learning::PerceptionNet<float>& net,
+                                 const Mat<float>& series, const std::vector<int>& starts,
+                                 int window, learning::TargetMode mode,
                                  const learning::SpatialEncoder<float>* ema) {
   learning::PretrainStats total;
   size_t done = 0;
@@ -179,14 +225,14 @@ PretrainConfig parsePretrainConfig(const json& j, const std::string& source) {
   r.boolean("perTapStandardisation", c.perTapStandardisation);
   r.integer("threads", c.threads);
   if (c.batchSize % c.chunks != 0)
-    r.fail("field 'batchSize' = " + std::to_string(c.batchSize) + " must be a multiple of 'chunks' = " +
-           std::to_string(c.chunks));
+    r.fail("field 'batchSize' = " + std::to_string(c.batchSize) +
+           " must be a multiple of 'chunks' = " + std::to_string(c.chunks));
   if (c.checkpointEvery % c.logEvery != 0)
     r.fail("field 'checkpointEvery' = " + std::to_string(c.checkpointEvery) +
            " must be a multiple of 'logEvery' = " + std::to_string(c.logEvery));
   if (c.warmupSteps >= c.steps && c.warmupSteps > 0)
-    r.fail("field 'warmupSteps' = " + std::to_string(c.warmupSteps) + " must be less than 'steps' = " +
-           std::to_string(c.steps));
+    r.fail("field 'warmupSteps' = " + std::to_string(c.warmupSteps) +
+           " must be less than 'steps' = " + std::to_string(c.steps));
   return c;
 }
 
@@ -206,8 +252,9 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   const auto file = [&](const char* name) { return (fs::path(options.out) / name).string(); };
   const std::string lossPath = file("loss.jsonl"), checkpointPath = file("checkpoint.json");
 
-  PretrainConfig config = options.configPath.empty() ? parsePretrainConfig(json::object(), "<defaults>")
-                                                     : loadPretrainConfig(options.configPath);
+  PretrainConfig config = options.configPath.empty()
+                              ? parsePretrainConfig(json::object(), "<defaults>")
+                              : loadPretrainConfig(options.configPath);
   json checkpoint;
   std::string checkpointUsed;
   if (options.resume) {
@@ -220,14 +267,15 @@ PretrainResult runPretrain(const PretrainOptions& options) {
       if (saved.lrSchedule == "constant") a.erase("steps"), b.erase("steps");
       for (auto it = a.begin(); it != a.end(); ++it)
         if (b[it.key()] != it.value())
-          throw TrainingError(options.configPath + ": field '" + it.key() + "' = " +
-                              b[it.key()].dump() + " differs from the checkpoint's " +
+          throw TrainingError(options.configPath + ": field '" + it.key() +
+                              "' = " + b[it.key()].dump() + " differs from the checkpoint's " +
                               it.value().dump() + " (" + checkpointUsed + ")");
     } else {
       config = saved;
     }
   } else if (fs::exists(checkpointPath) || fs::exists(file("checkpoint.prev.json"))) {
-    throw TrainingError(options.out + ": already holds a pretraining checkpoint; use --resume, or another --out");
+    throw TrainingError(options.out +
+                        ": already holds a pretraining checkpoint; use --resume, or another --out");
   }
   learning::set_num_threads(config.threads);
 
@@ -242,20 +290,24 @@ PretrainResult runPretrain(const PretrainOptions& options) {
                         " frames plus " + std::to_string(kFuture) + " targets needs " +
                         std::to_string(span) + " frames, the training split has " +
                         std::to_string(trainFrames) + " (" + std::to_string(frames) +
-                        " samples, validationFraction " + formatNumber(config.validationFraction) + ")");
+                        " samples, validationFraction " + formatNumber(config.validationFraction) +
+                        ")");
   if (validationFrames > 0 && validationFrames < span)
-    throw TrainingError(options.data + ": the validation split has " + std::to_string(validationFrames) +
-                        " frames, a window needs " + std::to_string(span) +
-                        " (raise validationFraction, shorten the window, or set validationFraction 0)");
+    throw TrainingError(
+        options.data + ": the validation split has " + std::to_string(validationFrames) +
+        " frames, a window needs " + std::to_string(span) +
+        " (raise validationFraction, shorten the window, or set validationFraction 0)");
   const Mat<float> train = series.p.leftCols(trainFrames);
   const Mat<float> validation = series.p.rightCols(validationFrames);
   const std::vector<int> validationStarts =
-      validationFrames ? evenlySpaced(0, validationFrames - span, config.validationWindows) : std::vector<int>{};
+      validationFrames ? evenlySpaced(0, validationFrames - span, config.validationWindows)
+                       : std::vector<int>{};
 
   // ---- Model, optimiser, data order ----
   const learning::TargetMode mode = learning::target_mode_from_string(config.target);
   learning::PerceptionNet<float> net(learning::PerceptionConfig{}, config.seed);
-  net.encoder.standardisation = learning::Standardisation<float>::fit(train, config.perTapStandardisation);
+  net.encoder.standardisation =
+      learning::Standardisation<float>::fit(train, config.perTapStandardisation);
   learning::SpatialEncoder<float> emaTarget = net.encoder;
   learning::Adam<float> adam({{net.parameters(), config.learningRate, config.weightDecay}});
   learning::Rng rng(config.seed ^ 0xD1B54A32D192ED03ULL);  // data order; init uses `seed` itself
@@ -266,9 +318,11 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   json manifest;
   if (options.resume) {
     const json& data = checkpoint.at("data");
-    if (data.at("samples").get<int>() != frames || data.at("fingerprint").get<std::uint64_t>() != dataHash)
+    if (data.at("samples").get<int>() != frames ||
+        data.at("fingerprint").get<std::uint64_t>() != dataHash)
       throw TrainingError(options.data + ": not the data set the checkpoint was trained on (" +
-                          checkpointUsed + " was made from " + data.at("path").get<std::string>() + ")");
+                          checkpointUsed + " was made from " + data.at("path").get<std::string>() +
+                          ")");
     learning::load_net_json(checkpoint.at("net"), net, checkpointUsed);
     adam.state_from_json(checkpoint.at("adam"));
     learning::rng_from_json(checkpoint.at("rng"), rng);
@@ -279,20 +333,26 @@ PretrainResult runPretrain(const PretrainOptions& options) {
       emaTarget.standardisation = net.encoder.standardisation;
     }
     truncateLog(lossPath, step);
-    manifest = fs::exists(file("manifest.json")) ? readJsonFile(file("manifest.json")) : json::object();
+    manifest =
+        fs::exists(file("manifest.json")) ? readJsonFile(file("manifest.json")) : json::object();
     manifest["resumes"].push_back(
-        {{"step", step}, {"checkpoint", checkpointUsed}, {"commandLine", options.commandLine},
+        {{"step", step},
+         {"checkpoint", checkpointUsed},
+         {"commandLine", options.commandLine},
          {"manifest", makeManifest(json::object(), std::nullopt, options.commandLine)}});
-    progress << "pretrain: resuming " << options.out << " at step " << step << " from " << checkpointUsed
-             << "\n";
+    progress << "pretrain: resuming " << options.out << " at step " << step << " from "
+             << checkpointUsed << "\n";
   } else {
     fs::remove(lossPath);
     manifest = makeManifest(config.toJson(), config.seed, options.commandLine);
     manifest["stage"] = "pretrain";
-    manifest["data"] = {{"path", options.data},      {"samples", frames},
-                        {"trainFrames", trainFrames}, {"validationFrames", validationFrames},
+    manifest["data"] = {{"path", options.data},
+                        {"samples", frames},
+                        {"trainFrames", trainFrames},
+                        {"validationFrames", validationFrames},
                         {"sampleInterval", series.sampleInterval},
-                        {"fingerprint", dataHash},   {"manifest", series.manifest}};
+                        {"fingerprint", dataHash},
+                        {"manifest", series.manifest}};
   }
   writeJsonAtomically(file("manifest.json"), manifest);
 
@@ -318,6 +378,32 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   };
 
   PretrainResult result;
+  const auto addValidation = [&](json& line) {
+    if (validationStarts.empty()) {
+      line["val_loss"] = nullptr;
+      return;
+    }
+    const learning::PretrainStats v =
+        evaluate(net, validation, validationStarts, config.window, mode,
+                 mode == learning::TargetMode::kEma ? &emaTarget : nullptr);
+    line["val_loss"] = v.loss;
+    line["val_cos1"] = v.cosine1;
+    line["val_cos2"] = v.cosine2;
+    line["val_collapse"] = v.collapse;
+    result.validationLoss = v.loss;
+  };
+  if (step == 0) {  // the untrained network: where the curves start
+    json line = {{"step", 0},
+                 {"epoch", 0},
+                 {"train_loss", nullptr},
+                 {"train_cos1", nullptr},
+                 {"train_cos2", nullptr},
+                 {"collapse", nullptr},
+                 {"grad_norm", nullptr},
+                 {"lr", learningRateAt(config, 0)}};
+    addValidation(line);
+    appendJsonLine(lossPath, line);
+  }
   Accumulator acc;
   const learning::NamedParameters<float> params = net.parameters();
   const int startStep = step;
@@ -325,16 +411,19 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   while (step < config.steps) {
     const double lr = learningRateAt(config, step);
     adam.set_lr(0, lr);
-    const auto batch = learning::make_window_batch(train, schedule.next(rng), config.window, kFuture);
+    const auto batch =
+        learning::make_window_batch(train, schedule.next(rng), config.window, kFuture);
     adam.zero_grad();
     const learning::PretrainStats s = learning::pretrain_forward_backward(
         net, batch, mode, mode == learning::TargetMode::kEma ? &emaTarget : nullptr);
     if (!std::isfinite(s.loss))
       throw TrainingError("pretrain: the loss is not finite at step " + std::to_string(step + 1) +
                           " (lower learningRate?)");
-    const double gradNorm = learning::clip_grad_norm(params, config.gradClip > 0 ? config.gradClip : kInf);
+    const double gradNorm =
+        learning::clip_grad_norm(params, config.gradClip > 0 ? config.gradClip : kInf);
     adam.step();
-    if (mode == learning::TargetMode::kEma) learning::ema_update(emaTarget, net.encoder, config.emaDecay);
+    if (mode == learning::TargetMode::kEma)
+      learning::ema_update(emaTarget, net.encoder, config.emaDecay);
     ++step;
     acc.add(s, gradNorm);
 
@@ -350,25 +439,15 @@ PretrainResult runPretrain(const PretrainOptions& options) {
                    {"lr", lr}};
       result.trainLoss = acc.loss / n;
       result.collapse = acc.collapse / n;
-      if (!validationStarts.empty()) {
-        const learning::PretrainStats v = evaluate(net, validation, validationStarts, config.window, mode,
-                                                   mode == learning::TargetMode::kEma ? &emaTarget : nullptr);
-        line["val_loss"] = v.loss;
-        line["val_cos1"] = v.cosine1;
-        line["val_cos2"] = v.cosine2;
-        line["val_collapse"] = v.collapse;
-        result.validationLoss = v.loss;
-      } else {
-        line["val_loss"] = nullptr;
-      }
+      addValidation(line);
       appendJsonLine(lossPath, line);
       acc = Accumulator{};
       const double elapsed = loopClock.seconds();
       const double rate = double(step - startStep) / std::max(elapsed, 1e-9);
       std::ostringstream text;
       text.precision(4);
-      text << "pretrain: step " << step << "/" << config.steps << " epoch " << schedule.epoch() << " train "
-           << line["train_loss"].get<double>();
+      text << "pretrain: step " << step << "/" << config.steps << " epoch " << schedule.epoch()
+           << " train " << line["train_loss"].get<double>();
       if (!validationStarts.empty()) text << " val " << line["val_loss"].get<double>();
       text << " collapse " << line["collapse"].get<double>() << " lr " << lr << " | " << rate
            << " steps/s, " << formatDuration(elapsed) << " elapsed, ETA "
@@ -388,15 +467,16 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   result.finished = true;
   result.wallSeconds = wall.seconds();
   result.stepsPerSecond = double(step - startStep) / std::max(loopClock.seconds(), 1e-9);
-  const json summary = {{"steps", step},
-                        {"trainLoss", result.trainLoss},
-                        {"validationLoss", validationStarts.empty() ? json(nullptr) : json(result.validationLoss)},
-                        {"collapse", result.collapse},
-                        {"wallSeconds", result.wallSeconds},
-                        {"stepsThisRun", step - startStep},
-                        {"stepsPerSecond", result.stepsPerSecond},
-                        {"windowsPerSecond", result.stepsPerSecond * config.batchSize},
-                        {"threads", config.threads}};
+  const json summary = {
+      {"steps", step},
+      {"trainLoss", result.trainLoss},
+      {"validationLoss", validationStarts.empty() ? json(nullptr) : json(result.validationLoss)},
+      {"collapse", result.collapse},
+      {"wallSeconds", result.wallSeconds},
+      {"stepsThisRun", step - startStep},
+      {"stepsPerSecond", result.stepsPerSecond},
+      {"windowsPerSecond", result.stepsPerSecond * config.batchSize},
+      {"threads", config.threads}};
   writeJsonAtomically(file("summary.json"), summary);
   if (options.plot) {
     const std::string problem = runPlotScript("plot_pretrain.py", {lossPath, file("loss.png")});

@@ -1,13 +1,13 @@
 #include "driver/training_common.hpp"
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-
-#include <unistd.h>
 
 #include "driver/dataset.hpp"
 #include "driver/file_util.hpp"
@@ -105,8 +105,8 @@ void FieldReader::choice(const char* name, std::string& out) const {
         out = c;
         return;
       }
-  fail(std::string("field '") + name + "' = " + v->dump() + " is not allowed (one of: " +
-       allowed + ")");
+  fail(std::string("field '") + name + "' = " + v->dump() + " is not allowed (one of: " + allowed +
+       ")");
 }
 
 void FieldReader::intList(const char* name, std::vector<int>& out) const {
@@ -259,8 +259,8 @@ std::vector<int> BatchSchedule::next(learning::Rng& rng) {
 }
 
 json BatchSchedule::toJson() const {
-  return {{"first", first_},     {"last", last_},   {"chunkLength", chunkLength_},
-          {"chunks", chunks_},   {"epoch", epoch_}, {"nextBatch", nextBatch_},
+  return {{"first", first_},   {"last", last_},   {"chunkLength", chunkLength_},
+          {"chunks", chunks_}, {"epoch", epoch_}, {"nextBatch", nextBatch_},
           {"order", order_}};
 }
 
@@ -283,7 +283,8 @@ std::vector<int> evenlySpaced(int first, int last, int count) {
     return out;
   }
   for (int i = 0; i < count; ++i)
-    out.push_back(first + static_cast<int>((static_cast<long long>(i) * (n - 1)) / (count - 1 > 0 ? count - 1 : 1)));
+    out.push_back(first + static_cast<int>((static_cast<long long>(i) * (n - 1)) /
+                                           (count - 1 > 0 ? count - 1 : 1)));
   return out;
 }
 
@@ -335,9 +336,9 @@ std::string runPlotScript(const std::string& script, const std::vector<std::stri
   if (!std::filesystem::exists(scriptPath)) return scriptPath + " not found";
   std::vector<std::string> argv{python, scriptPath};
   argv.insert(argv.end(), args.begin(), args.end());
-  const std::string log =
-      (std::filesystem::temp_directory_path() / ("perceptfoam_plot_" + std::to_string(::getpid()) + ".log"))
-          .string();
+  const std::string log = (std::filesystem::temp_directory_path() /
+                           ("perceptfoam_plot_" + std::to_string(::getpid()) + ".log"))
+                              .string();
   try {
     ChildProcess child = ChildProcess::start(argv, "", {{"MPLBACKEND", "Agg"}}, log);
     const auto status = child.waitFor(300);
@@ -347,7 +348,8 @@ std::string runPlotScript(const std::string& script, const std::vector<std::stri
       return script + " ran longer than 300 s";
     }
     std::string reason;
-    if (!status->succeeded()) reason = script + " " + status->describe() + ": " + tailOfFile(log, 3);
+    if (!status->succeeded())
+      reason = script + " " + status->describe() + ": " + tailOfFile(log, 3);
     std::filesystem::remove(log);
     return reason;
   } catch (const std::exception& e) {

@@ -1,0 +1,401 @@
+// `driver pretrain` and `driver perceive` on small synthetic data sets (no solver): a travelling
+// wave round the cylinder whose shape carries a synthetic obstacle position `delay` frames late,
+// the way the wake carries the obstacle's position to the agent.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include "driver/dataset.hpp"
+#include "driver/perceive.hpp"
+#include "driver/pretrain.hpp"
+#include "driver/process.hpp"
+#include "driver/training_common.hpp"
+#include "learning/state_dict.h"
+#include "tests/driver/test_util.hpp"
+
+namespace perceptfoam {
+namespace {
+
+using nlohmann::json;
+
+double obstacle(double t, double phase) {
+  return 0.6 * std::sin(2 * M_PI * t / 9.7 + phase) +
+         0.3 * std::sin(2 * M_PI * t / 3.1 + 2 * phase);
+}
+
+// frames samples 0.1 apart; p_i(t) = cos(2 pi i / 200 - 2 t) + y(t - delay) cos(4 pi i / 200) +
+// noise, where y is the obstacle position stored in obstacle_y.
+void writeWave(const std::string& path, int frames, double phase, int delay = 4,
+               size_t taps = 200) {
+  DataSet d;
+  d.nTaps = taps;
+  learning::Rng rng(static_cast<uint64_t>(phase * 1000) + 7);
+  for (int n = 0; n < frames; ++n) {
+    const double t = 50.0 + 0.1 * n;
+    d.time.push_back(t);
+    d.obstacleY.push_back(obstacle(t, phase));
+    d.agentY.push_back(0);
+    d.agentCd.push_back(1.4);
+    d.agentCl.push_back(0);
+    d.obstacleCd.push_back(1.3);
+    d.obstacleCl.push_back(0);
+    const double late = obstacle(t - 0.1 * delay, phase);
+    for (size_t i = 0; i < taps; ++i) {
+      const double a = 2 * M_PI * double(i) / double(taps);
+      d.p.push_back(float(std::cos(a - 2 * t) + late * std::cos(2 * a) + 0.05 * rng.normal()));
+    }
+  }
+  d.manifest = {{"synthetic", "travelling wave"}, {"phase", phase}};
+  writeDataSet(path, d);
+}
+
+json tinyPretrainConfig() {
+  return {{"window", 8},
+          {"batchSize", 16},
+          {"chunks", 2},
+          {"steps", 40},
+          {"logEvery", 5},
+          {"checkpointEvery", 10},
+          {"learningRate", 3e-3},
+          {"validationFraction", 0.2},
+          {"validationWindows", 64}};
+}
+
+std::string writeConfig(const TempFolder& folder, const std::string& name, const json& config) {
+  writeText(folder.file(name), config.dump());
+  return folder.file(name);
+}
+
+PretrainOptions pretrainOptions(const std::string& data, const std::string& out,
+                                const std::string& config, std::ostream& log) {
+  PretrainOptions o;
+  o.data = data;
+  o.out = out;
+  o.configPath = config;
+  o.plot = false;
+  o.progress = &log;
+  return o;
+}
+
+template <typename F>
+std::string errorOf(F&& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+bool havePlotting() {
+  return captureOutput({PERCEPTFOAM_TEST_PYTHON, "-c", "import matplotlib, numpy"}, 60).has_value();
+}
+
+TEST(Pretrain, LossesFiniteAndFallingWeightsLoadBack) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 400, 0.3);
+  json config = tinyPretrainConfig();
+  config["steps"] = 60;
+  std::ostringstream log;
+  PretrainOptions o = pretrainOptions(folder.file("train.h5"), folder.file("run"),
+                                      writeConfig(folder, "pretrain.json", config), log);
+  o.plot = havePlotting();
+  const PretrainResult r = runPretrain(o);
+  EXPECT_TRUE(r.finished);
+  EXPECT_EQ(r.steps, 60);
+  const auto lines = readJsonLines(folder.file("run/loss.jsonl"));
+  ASSERT_EQ(lines.size(), 13u);
+  EXPECT_TRUE(lines.front()["train_loss"].is_null());  // step 0: the untrained network
+  double lowestVal = 2;
+  for (size_t i = 1; i < lines.size(); ++i) {
+    const json& l = lines[i];
+    lowestVal = std::min(lowestVal, l["val_loss"].get<double>());
+    for (const char* key :
+         {"train_loss", "val_loss", "collapse", "lr", "val_collapse", "grad_norm"})
+      EXPECT_TRUE(std::isfinite(l.at(key).get<double>())) << key << " at step " << l["step"];
+    EXPECT_GE(l["train_loss"].get<double>(), -2.0);
+    EXPECT_LE(l["train_loss"].get<double>(), 2.0);
+  }
+  EXPECT_EQ(lines.front()["step"], 0);
+  EXPECT_EQ(lines[1]["step"], 5);
+  EXPECT_EQ(lines.back()["step"], 60);
+  // Falling: the held-out loss ends well below the untrained network's, and gets near -2
+  // (cosines near 1: the wave's next frames are predictable).
+  const double untrained = lines.front()["val_loss"].get<double>();
+  EXPECT_LT(lines.back()["val_loss"].get<double>(), untrained - 0.5) << log.str();
+  EXPECT_LT(lowestVal, -1.5) << log.str();
+  EXPECT_LT(lines.back()["train_loss"].get<double>(), lines[1]["train_loss"].get<double>());
+  // The weights file loads back into a network that computes the same thing as the trained one.
+  const auto net = learning::load_perception_net<float>(folder.file("run/encoder.json"));
+  EXPECT_TRUE(net.has_head("head1"));
+  EXPECT_TRUE(net.has_head("head2"));
+  const json ck = learning::read_json_file(folder.file("run/checkpoint.json"));
+  EXPECT_EQ(ck["step"], 60);
+  EXPECT_EQ(ck["net"], learning::read_json_file(folder.file("run/encoder.json")));
+  const json manifest = learning::read_json_file(folder.file("run/manifest.json"));
+  EXPECT_EQ(manifest["config"]["window"], 8);
+  EXPECT_EQ(manifest["data"]["trainFrames"], 320);
+  EXPECT_EQ(manifest["data"]["validationFrames"], 80);
+  EXPECT_TRUE(manifest.contains("git"));
+  EXPECT_NE(log.str().find("ETA"), std::string::npos);
+  if (o.plot) {
+    EXPECT_TRUE(std::filesystem::exists(folder.file("run/loss.png"))) << log.str();
+  }
+}
+
+// Run 40 steps straight; or stop at 27 (checkpoint at 20, log lines to 25 as a kill would leave
+// them) and resume: the loss log and the weights are the same bytes.
+TEST(Pretrain, KilledAndResumedRunEqualsUninterruptedBitForBit) {
+  for (const char* target : {"stop_gradient", "ema"}) {
+    SCOPED_TRACE(target);
+    TempFolder folder;
+    writeWave(folder.file("train.h5"), 300, 0.7);
+    json config = tinyPretrainConfig();
+    config["target"] = target;
+    config["lrSchedule"] = "cosine";
+    config["warmupSteps"] = 3;
+    const std::string cfg = writeConfig(folder, "pretrain.json", config);
+    std::ostringstream log;
+    runPretrain(pretrainOptions(folder.file("train.h5"), folder.file("straight"), cfg, log));
+
+    PretrainOptions first =
+        pretrainOptions(folder.file("train.h5"), folder.file("resumed"), cfg, log);
+    first.stopAfterStep = 27;
+    const PretrainResult killed = runPretrain(first);
+    EXPECT_FALSE(killed.finished);
+    EXPECT_EQ(readJsonLines(folder.file("resumed/loss.jsonl")).size(), 6u);  // steps 0, 5, ..., 25
+    EXPECT_FALSE(std::filesystem::exists(folder.file("resumed/encoder.json")));
+    PretrainOptions again =
+        pretrainOptions(folder.file("train.h5"), folder.file("resumed"), "", log);
+    again.resume = true;
+    EXPECT_TRUE(runPretrain(again).finished);
+
+    const std::string straight = readText(folder.file("straight/loss.jsonl"));
+    EXPECT_EQ(std::count(straight.begin(), straight.end(), '\n'), 9);
+    EXPECT_EQ(readText(folder.file("resumed/loss.jsonl")), straight);
+    EXPECT_EQ(readText(folder.file("resumed/encoder.json")),
+              readText(folder.file("straight/encoder.json")));
+    EXPECT_TRUE(std::filesystem::exists(folder.file("resumed/checkpoint.prev.json")));
+    EXPECT_EQ(learning::read_json_file(folder.file("resumed/manifest.json"))["resumes"].size(), 1u);
+  }
+}
+
+TEST(Pretrain, ResumeChecksItsInputs) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 300, 0.7);
+  writeWave(folder.file("other.h5"), 300, 1.7);
+  const std::string cfg = writeConfig(folder, "pretrain.json", tinyPretrainConfig());
+  std::ostringstream log;
+  PretrainOptions o = pretrainOptions(folder.file("train.h5"), folder.file("run"), cfg, log);
+  o.stopAfterStep = 12;
+  runPretrain(o);
+  // A fresh run must not overwrite a resumable one.
+  EXPECT_NE(
+      errorOf([&] { runPretrain(o); }).find("already holds a pretraining checkpoint; use --resume"),
+      std::string::npos);
+  o.resume = true;
+  o.data = folder.file("other.h5");
+  EXPECT_NE(errorOf([&] { runPretrain(o); }).find("not the data set the checkpoint was trained on"),
+            std::string::npos);
+  o.data = folder.file("train.h5");
+  json changed = tinyPretrainConfig();
+  changed["learningRate"] = 1e-2;
+  o.configPath = writeConfig(folder, "changed.json", changed);
+  EXPECT_NE(errorOf([&] {
+              runPretrain(o);
+            }).find("field 'learningRate' = 0.01 differs from the checkpoint's"),
+            std::string::npos);
+  o.out = folder.file("empty");
+  EXPECT_NE(errorOf([&] { runPretrain(o); }).find("--resume needs a checkpoint.json"),
+            std::string::npos);
+}
+
+TEST(Pretrain, ConfigErrorsNameFileFieldAndRange) {
+  const auto error = [](const json& j) {
+    return errorOf([&] { parsePretrainConfig(j, "pretrain.json"); });
+  };
+  EXPECT_EQ(error({{"window", 0}}),
+            "pretrain.json: field 'window' = 0 is out of range [1, 100000]");
+  EXPECT_EQ(error({{"learningRate", 0}}),
+            "pretrain.json: field 'learningRate' = 0 is out of range (0, 1]");
+  EXPECT_EQ(error({{"validationFraction", 0.95}}),
+            "pretrain.json: field 'validationFraction' = 0.95 is out of range [0, 0.9]");
+  EXPECT_EQ(error({{"window", 2.5}}), "pretrain.json: field 'window' must be an integer");
+  EXPECT_EQ(error({{"target", "byol"}}),
+            "pretrain.json: field 'target' = \"byol\" is not allowed (one of: stop_gradient, ema, "
+            "full_gradient)");
+  EXPECT_EQ(error({{"batchSize", 10}, {"chunks", 4}}),
+            "pretrain.json: field 'batchSize' = 10 must be a multiple of 'chunks' = 4");
+  EXPECT_EQ(error({{"logEvery", 7}}),
+            "pretrain.json: field 'checkpointEvery' = 500 must be a multiple of 'logEvery' = 7");
+  EXPECT_EQ(error({{"seed", -1}}),
+            "pretrain.json: field 'seed' = -1 is out of range (integer >= 0)");
+  EXPECT_NE(error({{"windw", 10}})
+                .find("pretrain.json: unknown field 'windw' (allowed: window, batchSize"),
+            std::string::npos);
+  EXPECT_EQ(error(json::array()), "pretrain.json: the config must be a JSON object");
+  EXPECT_EQ(parsePretrainConfig(json::object(), "x").toJson(), PretrainConfig{}.toJson());
+  EXPECT_NE(pretrainConfigFieldTable().find("window (default 100; [1, 100000])"),
+            std::string::npos);
+  TempFolder folder;
+  writeText(folder.file("bad.json"), "{\"window\": ");
+  EXPECT_NE(
+      errorOf([&] { loadPretrainConfig(folder.file("bad.json")); }).find(folder.file("bad.json")),
+      std::string::npos);
+}
+
+TEST(Pretrain, BadDataSetsGiveErrorsNamingTheFile) {
+  TempFolder folder;
+  writeWave(folder.file("short.h5"), 60, 0.1);
+  writeWave(folder.file("narrow.h5"), 60, 0.1, 4, 100);
+  std::ostringstream log;
+  const auto run = [&](const std::string& data, const json& config) {
+    return errorOf([&] {
+      runPretrain(pretrainOptions(data,
+                                  folder.file("run_" + std::filesystem::path(data).stem().string()),
+                                  writeConfig(folder, "c.json", config), log));
+    });
+  };
+  EXPECT_EQ(run(folder.file("missing.h5"), json::object()),
+            folder.file("missing.h5") + ": data set not found");
+  EXPECT_EQ(
+      run(folder.file("narrow.h5"), json::object()),
+      folder.file("narrow.h5") + ": pressure 'p' has 100 taps per sample, the network needs 200");
+  EXPECT_EQ(
+      run(folder.file("short.h5"), {{"window", 100}}),
+      folder.file("short.h5") +
+          ": a window of 100 frames plus 2 targets needs 102 frames, the training split has 54 (60 "
+          "samples, validationFraction 0.1)");
+  EXPECT_NE(run(folder.file("short.h5"), {{"window", 8}, {"validationFraction", 0.1}})
+                .find("short.h5: the validation split has 6 frames, a window needs 10"),
+            std::string::npos);
+  writeText(folder.file("junk.h5"), "not hdf5");
+  EXPECT_NE(run(folder.file("junk.h5"), json::object()).find("junk.h5"), std::string::npos);
+}
+
+json tinyPerceiveConfig() {
+  return {{"window", 8},
+          {"labelLag", 4},
+          {"batchSize", 32},
+          {"chunks", 4},
+          {"steps", 60},
+          {"evalEvery", 20},
+          {"learningRate", 3e-3},
+          {"evalStride", 2},
+          {"trainEvalWindows", 128},
+          {"seeds", 2}};
+}
+
+TEST(Perceive, BothAgentsLoggedAndTheirErrorFalls) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 500, 0.3);
+  writeWave(folder.file("test1.h5"), 150, 2.1);
+  writeWave(folder.file("test2.h5"), 150, 4.0);
+  std::ostringstream log;
+  runPretrain(pretrainOptions(folder.file("train.h5"), folder.file("pre"),
+                              writeConfig(folder, "pretrain.json", tinyPretrainConfig()), log));
+  PerceiveOptions o;
+  o.train = folder.file("train.h5");
+  o.tests = {folder.file("test1.h5"), folder.file("test2.h5")};
+  o.pretrained = folder.file("pre/encoder.json");
+  o.out = folder.file("perceive");
+  o.configPath = writeConfig(folder, "perceive.json", tinyPerceiveConfig());
+  o.progress = &log;
+  o.plot = havePlotting();
+  const PerceiveResult r = runPerceive(o);
+
+  ASSERT_EQ(r.agents.size(), 2u);
+  const auto lines = readJsonLines(folder.file("perceive/log.jsonl"));
+  ASSERT_EQ(lines.size(), 2u * 2u * 4u);  // seeds x agents x (step 0, 20, 40, 60)
+  std::map<std::string, int> perAgent;
+  for (const json& l : lines) {
+    ++perAgent[l["agent"].get<std::string>()];
+    EXPECT_TRUE(l["test_mse"].contains("test1") && l["test_mse"].contains("test2"));
+    const double mean =
+        (l["test_mse"]["test1"].get<double>() + l["test_mse"]["test2"].get<double>()) / 2;
+    EXPECT_DOUBLE_EQ(l["test_mse_mean"].get<double>(), mean);
+    EXPECT_DOUBLE_EQ(l["test_rmse"]["test1"].get<double>(),
+                     std::sqrt(l["test_mse"]["test1"].get<double>()));
+    EXPECT_TRUE(std::isfinite(l["train_mse"].get<double>()));
+  }
+  EXPECT_EQ(perAgent["pretrained"], 8);
+  EXPECT_EQ(perAgent["baseline"], 8);
+  // The errors fall: each agent's best mean test error is well below its error before training.
+  for (const auto& [name, agent] : r.agents) {
+    ASSERT_EQ(agent.minTestMse.size(), 2u);
+    for (size_t k = 0; k < 2; ++k) {
+      double initial = 0, initialTrain = 0, finalTrain = 0;
+      for (const json& l : lines)
+        if (l["agent"] == name && l["seed"] == 1 + k) {
+          if (l["step"] == 0) initial = l["test_mse_mean"], initialTrain = l["train_mse"];
+          if (l["step"] == 60) finalTrain = l["train_mse"];
+        }
+      EXPECT_LT(agent.minTestMse[k], 0.5 * initial) << name << " seed " << k << "\n" << log.str();
+      EXPECT_LT(finalTrain, 0.5 * initialTrain) << name << " seed " << k;
+      EXPECT_GT(agent.minStep[k], 0);
+    }
+  }
+  const json summary = learning::read_json_file(folder.file("perceive/summary.json"));
+  EXPECT_DOUBLE_EQ(summary["ratioOfMeans"].get<double>(), r.ratio);
+  EXPECT_DOUBLE_EQ(r.ratio, r.agents.at("baseline").mean / r.agents.at("pretrained").mean);
+  const json predictions = learning::read_json_file(folder.file("perceive/predictions.json"));
+  EXPECT_EQ(predictions["agents"]["baseline"].size(), 2u);
+  EXPECT_EQ(predictions["agents"]["pretrained"][0]["prediction"]["test1"].size(),
+            predictions["tests"]["test1"]["label_time"].size());
+  // Identically trained agents differ only in their encoder + GRU: same head initialisation.
+  const json p = learning::read_json_file(folder.file("perceive/pretrained_seed1.json"));
+  EXPECT_TRUE(p.contains("perception.weight"));
+  EXPECT_TRUE(std::filesystem::exists(folder.file("perceive/baseline_seed2.json")));
+  if (o.plot) {
+    EXPECT_TRUE(std::filesystem::exists(folder.file("perceive/errors.png"))) << log.str();
+    EXPECT_TRUE(std::filesystem::exists(folder.file("perceive/trajectories.png"))) << log.str();
+  }
+}
+
+TEST(Perceive, BadInputGivesErrorsNamingTheFile) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 200, 0.3);
+  writeWave(folder.file("test1.h5"), 30, 2.1);
+  PerceiveOptions o;
+  o.train = folder.file("train.h5");
+  o.tests = {folder.file("test1.h5")};
+  o.out = folder.file("perceive");
+  o.plot = false;
+  std::ostringstream log;
+  o.progress = &log;
+  o.configPath = writeConfig(folder, "c.json", {{"window", 40}, {"labelLag", 4}});
+  EXPECT_EQ(
+      errorOf([&] { runPerceive(o); }),
+      folder.file("test1.h5") +
+          ": has 30 samples; a window of 40 frames with its label 4 frames before the window's end "
+          "needs at least 40");
+  o.configPath = writeConfig(folder, "c.json", {{"window", 8}, {"labelLag", 60}});
+  EXPECT_NE(errorOf([&] { runPerceive(o); })
+                .find("test1.h5: has 30 samples; a window of 8 frames with its "
+                      "label 60 frames before the window's end needs at least 61"),
+            std::string::npos);
+  o.configPath = "";
+  o.tests = {folder.file("test9.h5")};
+  EXPECT_EQ(errorOf([&] { runPerceive(o); }), folder.file("test9.h5") + ": data set not found");
+  o.tests = {folder.file("test1.h5")};
+  o.pretrained = folder.file("nope/encoder.json");
+  EXPECT_EQ(errorOf([&] { runPerceive(o); }),
+            folder.file("nope/encoder.json") + ": pretrained weights file not found");
+  EXPECT_EQ(errorOf([&] {
+              parsePerceiveConfig({{"head", {32, 2}}}, "p.json");
+            }),
+            "p.json: field 'head' = [32,2] must end with 1 (the obstacle's y)");
+  EXPECT_EQ(errorOf([&] {
+              parsePerceiveConfig({{"head", {0, 1}}}, "p.json");
+            }),
+            "p.json: field 'head[0]' = 0 is out of range [1, 4096]");
+  EXPECT_EQ(errorOf([&] {
+              parsePerceiveConfig({{"evalEvery", 0}}, "p.json");
+            }),
+            "p.json: field 'evalEvery' = 0 is out of range [1, 100000000]");
+}
+
+}  // namespace
+}  // namespace perceptfoam

@@ -13,6 +13,7 @@ add_library(driver_core STATIC
   manifest.cpp
   move_command.cpp
   numbers.cpp
+  signal_stats.cpp
 )
 target_include_directories(driver_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(driver_core SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
@@ -31,11 +32,12 @@ add_library(driver_openfoam STATIC
   openfoam_environment.cpp
   simulate.cpp
   dataset_runner.cpp
+  validation.cpp
 )
 target_link_libraries(driver_openfoam PUBLIC driver_core)
 perceptfoam_warnings(driver_openfoam)
 
-add_executable(driver main.cpp fluid_commands.cpp learning_commands.cpp)
+add_executable(driver main.cpp fluid_commands.cpp learning_commands.cpp validate_commands.cpp)
 target_link_libraries(driver PRIVATE driver_openfoam driver_learning)
 perceptfoam_warnings(driver)
 

@@ -68,6 +68,20 @@ std::vector<MoveCommand> obstacleCommands(const CaseConfig& config) {
   return obstacleCommandsForCase(config, 0.0, config.endTime, 0.0, config.sampleInterval);
 }
 
+std::vector<MoveCommand> inlineOscillationCommands(const CaseConfig& config) {
+  const ObstacleConfig& o = config.obstacle;
+  std::vector<MoveCommand> commands;
+  if (o.inlineAmplitude <= 0) return commands;
+  const double period = 1.0 / o.inlineFrequency;
+  commands.push_back({0.0, period / 4, o.inlineAmplitude});
+  for (long k = 0; commands.back().tEnd < config.endTime; ++k) {
+    const double start = period / 4 + double(k) * period / 2;
+    commands.push_back(
+        {start, start + period / 2, k % 2 == 0 ? -o.inlineAmplitude : o.inlineAmplitude});
+  }
+  return commands;
+}
+
 CaseWriterOptions defaultCaseWriterOptions() {
   CaseWriterOptions options;
   options.templateDir = fs::path(PERCEPTFOAM_SOURCE_DIR) / "cases" / "twoCylinder";
@@ -115,6 +129,48 @@ void removeBlock(std::string& dict, const std::string& name, const fs::path& fil
   }
   dict.erase(begin, end + 6 - begin);
 }
+
+// Replaces the sub-dictionary `name { ... }` (indented as in the template) with `replacement`.
+void replaceBlock(std::string& dict, const std::string& name, const std::string& replacement,
+                  const fs::path& file) {
+  const std::string open = "\n    " + name + "\n    {";
+  const std::size_t begin = dict.find(open);
+  const std::size_t end = dict.find("\n    }", begin == std::string::npos ? 0 : begin);
+  if (begin == std::string::npos || end == std::string::npos) {
+    throw std::runtime_error(file.string() + ": template has no block '" + name + "'");
+  }
+  dict.replace(begin, end + 6 - begin, replacement);
+}
+
+// The obstacle zone moving in y (its commands/obstacle.txt) and in x (commands/obstacleInline.txt),
+// the two displacements added by OpenFOAM's multiMotion.
+const char* const kInlineObstacleZone = R"(
+    obstacleZone
+    {
+        solidBodyMotionFunction multiMotion;
+        multiMotionCoeffs
+        {
+            // Across the stream: the obstacle's trajectory (start-up kick, holds).
+            crossStream
+            {
+                solidBodyMotionFunction commandedMotion;
+                commandFile     "<case>/commands/obstacle.txt";
+                axis            (0 1 0);
+                y0              $obstacleY0;
+                waitForCommands false;
+            }
+            // Along the stream: the in-line oscillation (obstacle.inlineAmplitude, written by
+            // driver gen-case); "y" of these commands is the x displacement.
+            inLine
+            {
+                solidBodyMotionFunction commandedMotion;
+                commandFile     "<case>/commands/obstacleInline.txt";
+                axis            (1 0 0);
+                y0              0;
+                waitForCommands false;
+            }
+        }
+    })";
 
 void removeLinesContaining(std::string& text, const std::string& needle) {
   std::istringstream in(text);
@@ -198,6 +254,14 @@ nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
   setNumber("radialGrading", mesh.radialGrading);
   writeText(parametersFile, parameters);
 
+  if (config.obstacle.inlineAmplitude > 0) {
+    const fs::path dynamicMeshDict = outDir / "constant" / "dynamicMeshDict";
+    std::string dict = readText(dynamicMeshDict);
+    replaceBlock(dict, "obstacleZone", kInlineObstacleZone, dynamicMeshDict);
+    writeText(dynamicMeshDict, dict);
+    CommandFileWriter((outDir / "commands" / "obstacleInline.txt").string())
+        .append(inlineOscillationCommands(config));
+  }
   if (!twoCylinders) {
     const fs::path dynamicMeshDict = outDir / "constant" / "dynamicMeshDict";
     std::string dict = readText(dynamicMeshDict);

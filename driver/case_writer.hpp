@@ -50,6 +50,13 @@ double resolveDeltaT(const CaseConfig& config);
 // The obstacle's and the agent's commands for [0, endTime], as the case files hold them.
 std::vector<MoveCommand> obstacleCommands(const CaseConfig& config);
 
+// The obstacle's in-line (x) commands when config.obstacle.inlineAmplitude > 0 (empty otherwise),
+// for commands/obstacleInline.txt: a half-cosine ramp 0 -> +A over [0, T/4], then half-cosine
+// moves of T/2 alternating between -A and +A up to endTime, which is exactly x = A sin(2 pi t / T)
+// for t >= T/4 (T = 1 / inlineFrequency). The case's obstacleZone then combines its y and x
+// commandedMotion functions with OpenFOAM's multiMotion.
+std::vector<MoveCommand> inlineOscillationCommands(const CaseConfig& config);
+
 struct CaseWriterOptions {
   std::filesystem::path templateDir;  // default: <source>/cases/twoCylinder
   std::filesystem::path pluginDir;    // folder holding libperceptFoam.so

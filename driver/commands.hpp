@@ -15,6 +15,7 @@ using CommandLine = std::vector<std::string>;
 void addGenCaseCommand(CLI::App& app, const CommandLine& commandLine);
 void addSimulateCommand(CLI::App& app, const CommandLine& commandLine);
 void addDataSetCommand(CLI::App& app, const CommandLine& commandLine);
+void addValidateCommand(CLI::App& app, const CommandLine& commandLine);
 void addPretrainCommand(CLI::App& app, const CommandLine& commandLine);
 void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine);
 

@@ -151,6 +151,20 @@ const std::vector<FieldSpec>& fieldSpecs() {
        {},
        "",
        "sinusoid mode: period T of y = mean + amplitude sin(2 pi (t - T/4) / T)"},
+      {"obstacle.inlineAmplitude",
+       Kind::Number,
+       {0, 0.5},
+       {},
+       "2 pi inlineAmplitude inlineFrequency <= 1",
+       "in-line (x) oscillation x = A sin(2 pi f t), A in D, on top of the y motion (first "
+       "quarter period a half-cosine ramp); 0 = none (validation: 0.14)"},
+      {"obstacle.inlineFrequency",
+       Kind::Number,
+       {0, 10, true, false},
+       {},
+       "",
+       "frequency f of the in-line oscillation, in U/D (validation: twice the shedding "
+       "frequency)"},
       {"agent", Kind::Object, {}, {}, "", "the downstream, tapped cylinder"},
       {"agent.y0", Kind::Number, {-1, 1}, {}, "", "position before the first command, in D"},
       {"agent.commands",
@@ -452,6 +466,13 @@ void checkCrossFields(const CaseConfig& c, const Reader& reader) {
     reader.fail("field 'obstacle.speedRange' = [" + formatNumber(o.speedRange[0]) + ", " +
                 formatNumber(o.speedRange[1]) + "] must have lo <= hi");
   }
+  if (o.inlineAmplitude > 0 && 2 * M_PI * o.inlineAmplitude * o.inlineFrequency > 1.0) {
+    reader.fail("fields 'obstacle.inlineAmplitude' = " + formatNumber(o.inlineAmplitude) +
+                " and 'obstacle.inlineFrequency' = " + formatNumber(o.inlineFrequency) +
+                " give a peak in-line speed 2 pi A f = " +
+                formatNumber(2 * M_PI * o.inlineAmplitude * o.inlineFrequency) +
+                " > 1 U (the time step is sized for body speeds up to ~0.6 U)");
+  }
   if (!(o.yRange[0] < o.yRange[1])) {
     reader.fail("field 'obstacle.yRange' = [" + formatNumber(o.yRange[0]) + ", " +
                 formatNumber(o.yRange[1]) + "] must have lo < hi");
@@ -509,6 +530,8 @@ CaseConfig parseCaseConfig(const nlohmann::json& root, const std::string& source
     r.number(*obstacle, p, "sinusoidMean", o.sinusoidMean);
     r.number(*obstacle, p, "sinusoidAmplitude", o.sinusoidAmplitude);
     r.number(*obstacle, p, "sinusoidPeriod", o.sinusoidPeriod);
+    r.number(*obstacle, p, "inlineAmplitude", o.inlineAmplitude);
+    r.number(*obstacle, p, "inlineFrequency", o.inlineFrequency);
   }
   if (const json* agent = r.object(root, "", "agent")) {
     AgentConfig& a = c.agent;
@@ -571,7 +594,9 @@ nlohmann::json toJson(const CaseConfig& c) {
         {"pause", o.pause},
         {"sinusoidMean", o.sinusoidMean},
         {"sinusoidAmplitude", o.sinusoidAmplitude},
-        {"sinusoidPeriod", o.sinusoidPeriod}}},
+        {"sinusoidPeriod", o.sinusoidPeriod},
+        {"inlineAmplitude", o.inlineAmplitude},
+        {"inlineFrequency", o.inlineFrequency}}},
       {"agent",
        {{"y0", c.agent.y0},
         {"commands", commands},

@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   perceptfoam::addGenCaseCommand(app, commandLine);
   perceptfoam::addSimulateCommand(app, commandLine);
   perceptfoam::addDataSetCommand(app, commandLine);
+  perceptfoam::addValidateCommand(app, commandLine);
   perceptfoam::addPretrainCommand(app, commandLine);
   perceptfoam::addPerceiveCommand(app, commandLine);
 

@@ -1,0 +1,66 @@
+// The solver validation subcommand: validate (SPEC section 8, see validation.hpp).
+#include <iostream>
+#include <memory>
+
+#include "driver/commands.hpp"
+#include "driver/validation.hpp"
+
+namespace perceptfoam {
+
+void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
+  struct Options {
+    ValidationOptions validation;
+    double transient = -1;
+    double oscillationFrequency = -1;
+    bool noPlots = false;
+  };
+  auto options = std::make_shared<Options>();
+  ValidationOptions& v = options->validation;
+  v.cases = {"all"};
+  CLI::App* command = app.add_subcommand(
+      "validate",
+      "Solver validation suite (SPEC section 8): single cylinder at Re 80/100/150, in-line "
+      "oscillating cylinder, mesh convergence; table + figures, resumable");
+  command->add_option("--out", v.outDir, "Folder of the case folders, table and figures")
+      ->required();
+  command
+      ->add_option("--cases", v.cases,
+                   "cylinder80 cylinder100 cylinder150 oscillating convergence, or all")
+      ->delimiter(',')
+      ->expected(1, -1);
+  command->add_option("--preset", v.preset, "Mesh preset (small, medium, paperCoarse, paperFine)");
+  command
+      ->add_option("--convergence-presets", v.convergencePresets,
+                   "The two presets of the convergence case, coarse,fine (default: --preset and "
+                   "the next finer one)")
+      ->delimiter(',')
+      ->expected(2);
+  command->add_option("--duration", v.duration, "Simulated time units of each case")
+      ->check(CLI::PositiveNumber);
+  command
+      ->add_option("--transient", options->transient,
+                   "Start-up time discarded before averaging (default: duration / 2)")
+      ->check(CLI::NonNegativeNumber);
+  command
+      ->add_option("--oscillation-frequency", options->oscillationFrequency,
+                   "Frequency of the in-line oscillation (default: twice cylinder100's measured "
+                   "shedding frequency)")
+      ->check(CLI::PositiveNumber);
+  command->add_option("--jobs", v.jobs, "Cases run side by side (one serial solver per core)")
+      ->check(CLI::Range(1, 64));
+  command
+      ->add_option("--stall-timeout", v.stallTimeout,
+                   "Wall seconds without a new sample before a solver counts as hung")
+      ->check(CLI::PositiveNumber);
+  command->add_flag("--no-plots", options->noPlots, "Skip tools/plot_validation.py");
+  command->callback([options, commandLine]() {
+    ValidationOptions run = options->validation;
+    if (options->transient >= 0) run.transient = options->transient;
+    if (options->oscillationFrequency > 0) run.oscillationFrequency = options->oscillationFrequency;
+    run.plots = !options->noPlots;
+    run.commandLine = commandLine;
+    runValidation(run);
+  });
+}
+
+}  // namespace perceptfoam

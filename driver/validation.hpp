@@ -1,0 +1,105 @@
+// `driver validate`: the solver validation suite of SPEC section 8 (the paper's Appendix A), run on
+// the project's own case template and mesh presets through the same gen-case + simulate code.
+//
+//   cylinder80, cylinder100, cylinder150  single fixed cylinder at Re 80 / 100 / 150:
+//                                         mean Cd, Cl amplitude, St (signal_stats.hpp)
+//   oscillating                           single cylinder at Re 100 oscillating along the stream,
+//                                         x = 0.14 D sin(2 pi f t), f = 2 x the shedding frequency
+//                                         measured in cylinder100 (or --oscillation-frequency);
+//                                         moved by the plugin's commandedMotion along (1 0 0),
+//                                         combined with the y start-up kick by OpenFOAM's
+//                                         multiMotion
+//   convergence                           two fixed tandem cylinders (6 D), agent Cd/Cl on two
+//                                         presets (--preset and the next finer one by default)
+//
+// Every case starts with the template's start-up kick (a 0.3 D up-and-back bump of the cylinder
+// over t in [0, 6]) so shedding starts at once. Each case is OUT/<case>/ (resumable: run the same
+// command again after a kill); the results are OUT/validation.md, OUT/validation.json (with the
+// manifest) and, from tools/plot_validation.py, OUT/figures/*.png.
+#pragma once
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "driver/config.hpp"
+#include "driver/signal_stats.hpp"
+
+namespace perceptfoam {
+
+// One compared quantity: measured value, the paper's value, the literature's and the target.
+struct ValidationQuantity {
+  std::string name;                 // "mean Cd", "Cl amplitude", "St"
+  double measured = 0;              // NaN when it could not be estimated (no whole period)
+  std::optional<double> paper;      // the paper's value, if it gives one
+  std::string literature;           // the literature values as the paper quotes them
+  std::optional<double> tolerance;  // relative target against the paper (0.03 = 3%)
+
+  std::optional<double> relativeError() const;  // (measured - paper) / paper
+  std::optional<bool> meetsTarget() const;
+};
+
+struct ValidationCaseResult {
+  std::string name;         // cylinder100, oscillating, convergence-small, ...
+  std::string description;  // one line
+  std::string preset;
+  double Re = 100;
+  long cells = 0;
+  double deltaT = 0;
+  double duration = 0;         // simulated time units
+  double wallSeconds = 0;      // solver wall time, all runs of the case together
+  std::string body = "agent";  // whose forces: the tapped cylinder
+  WakeStatistics stats;
+  std::vector<ValidationQuantity> quantities;
+  nlohmann::json extra = nlohmann::json::object();  // e.g. the oscillation's frequency
+};
+
+// The mesh-convergence comparison of two presets (the same two-cylinder case).
+struct ConvergenceSummary {
+  std::string coarsePreset, finePreset;
+  double coarseCd = 0, fineCd = 0, coarseCl = 0, fineCl = 0;
+  double relativeDifferenceCd() const { return (coarseCd - fineCd) / fineCd; }
+  double relativeDifferenceCl() const { return (coarseCl - fineCl) / fineCl; }
+};
+
+struct ValidationReport {
+  std::vector<ValidationCaseResult> cases;
+  std::optional<ConvergenceSummary> convergence;
+  nlohmann::json manifest = nlohmann::json::object();
+};
+
+// The paper's and the literature's values for a case (SPEC section 8), as quantities whose
+// `measured` is still to be filled in from `stats`.
+std::vector<ValidationQuantity> referenceQuantities(const std::string& caseName,
+                                                    const WakeStatistics& stats);
+
+// The Markdown table (one row per case and quantity, then the convergence lines) and the JSON of
+// the same numbers (plus per-case statistics and the manifest).
+std::string validationTableMarkdown(const ValidationReport& report);
+nlohmann::json validationTableJson(const ValidationReport& report);
+
+struct ValidationOptions {
+  std::filesystem::path outDir;
+  std::vector<std::string> cases{"cylinder80", "cylinder100", "cylinder150", "oscillating",
+                                 "convergence"};
+  std::string preset = "small";
+  std::vector<std::string> convergencePresets;  // empty: preset and the next finer one
+  double duration = 150;                        // simulated units of each case
+  std::optional<double> transient;              // discarded start; default duration / 2
+  std::optional<double> oscillationFrequency;   // default: 2 x cylinder100's measured frequency
+  int jobs = 1;
+  double stallTimeout = 600;
+  bool plots = true;  // run tools/plot_validation.py
+  std::vector<std::string> commandLine;
+};
+
+// The case names of the suite, checked (throws ConfigError for an unknown one).
+std::vector<std::string> validationCaseNames(const std::vector<std::string>& requested);
+
+// Runs (or resumes) the chosen cases, writes OUT/validation.{md,json} and the figures, and
+// returns the report. Throws std::runtime_error listing the cases that failed.
+ValidationReport runValidation(const ValidationOptions& options);
+
+}  // namespace perceptfoam

@@ -302,6 +302,7 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
 
   const long long totalSteps = (long long)config.seeds * config.steps;
   const Stopwatch loopClock;
+  double evalSeconds = 0;
   for (int k = 0; k < config.seeds; ++k) {
     const std::uint64_t seed = config.seed + std::uint64_t(k);
     std::vector<Agent> agents;
@@ -327,6 +328,7 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
     BatchSchedule schedule(firstStart, lastStart, config.batchSize / config.chunks, config.chunks);
 
     const auto evaluateAll = [&](int step) {
+      const Stopwatch evalClock;
       for (Agent& a : agents) {
         json line = {
             {"step", step}, {"agent", a.name}, {"seed", seed}, {"epoch", schedule.epoch()}};
@@ -358,6 +360,7 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
         }
         appendJsonLine(logPath, line);
       }
+      evalSeconds += evalClock.seconds();
     };
 
     evaluateAll(0);
@@ -451,6 +454,8 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
   }
   result.wallSeconds = wall.seconds();
   summary["wallSeconds"] = result.wallSeconds;
+  summary["evaluationSeconds"] = evalSeconds;
+  summary["trainingSeconds"] = loopClock.seconds() - evalSeconds;
   summary["stepsPerSecond"] = double(totalSteps) / std::max(loopClock.seconds(), 1e-9);
   summary["agentsPerStep"] = agentNames.size();
   writeJsonAtomically(file("summary.json"), summary);

@@ -378,11 +378,13 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   };
 
   PretrainResult result;
+  double validationSeconds = 0;
   const auto addValidation = [&](json& line) {
     if (validationStarts.empty()) {
       line["val_loss"] = nullptr;
       return;
     }
+    const Stopwatch validationClock;
     const learning::PretrainStats v =
         evaluate(net, validation, validationStarts, config.window, mode,
                  mode == learning::TargetMode::kEma ? &emaTarget : nullptr);
@@ -391,6 +393,7 @@ PretrainResult runPretrain(const PretrainOptions& options) {
     line["val_cos2"] = v.cosine2;
     line["val_collapse"] = v.collapse;
     result.validationLoss = v.loss;
+    validationSeconds += validationClock.seconds();
   };
   if (step == 0) {  // the untrained network: where the curves start
     json line = {{"step", 0},
@@ -476,6 +479,7 @@ PretrainResult runPretrain(const PretrainOptions& options) {
       {"stepsThisRun", step - startStep},
       {"stepsPerSecond", result.stepsPerSecond},
       {"windowsPerSecond", result.stepsPerSecond * config.batchSize},
+      {"validationSeconds", validationSeconds},
       {"threads", config.threads}};
   writeJsonAtomically(file("summary.json"), summary);
   if (options.plot) {

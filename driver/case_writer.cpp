@@ -75,9 +75,10 @@ std::vector<MoveCommand> inlineOscillationCommands(const CaseConfig& config) {
   const double period = 1.0 / o.inlineFrequency;
   commands.push_back({0.0, period / 4, o.inlineAmplitude});
   for (long k = 0; commands.back().tEnd < config.endTime; ++k) {
-    const double start = period / 4 + double(k) * period / 2;
+    // each move starts exactly where the previous one ended (no round-off overlap)
+    const double end = period / 4 + double(k + 1) * period / 2;
     commands.push_back(
-        {start, start + period / 2, k % 2 == 0 ? -o.inlineAmplitude : o.inlineAmplitude});
+        {commands.back().tEnd, end, k % 2 == 0 ? -o.inlineAmplitude : o.inlineAmplitude});
   }
   return commands;
 }

@@ -38,18 +38,27 @@ double interpolate(const std::vector<double>& t, const std::vector<double>& x, d
   return x[i - 1] + w * (x[i] - x[i - 1]);
 }
 
-// (max - min) / 2 of x over [a, b], the ends interpolated.
+// Extreme of the parabola through three equally spaced samples around x1 (x1 itself when flat).
+double parabolicExtreme(double x0, double x1, double x2) {
+  const double curvature = x0 - 2 * x1 + x2;
+  return curvature != 0 ? x1 - (x0 - x2) * (x0 - x2) / (8 * curvature) : x1;
+}
+
+// (max - min) / 2 of x over [a, b], the ends interpolated; an extreme at an interior sample is
+// refined by parabolic interpolation through its neighbours (removes the sampling bias of the
+// peak: ~0.3% of the amplitude at 10 samples per unit and St 0.17).
 double halfRange(const std::vector<double>& t, const std::vector<double>& x, double a, double b) {
-  double lo = interpolate(t, x, a), hi = lo;
-  const double xb = interpolate(t, x, b);
-  lo = std::min(lo, xb);
-  hi = std::max(hi, xb);
+  double lo = std::min(interpolate(t, x, a), interpolate(t, x, b));
+  double hi = std::max(interpolate(t, x, a), interpolate(t, x, b));
+  std::size_t iLo = 0, iHi = 0;
   for (std::size_t i = 0; i < t.size(); ++i) {
     if (t[i] > a && t[i] < b) {
-      lo = std::min(lo, x[i]);
-      hi = std::max(hi, x[i]);
+      if (x[i] < lo) lo = x[i], iLo = i;
+      if (x[i] > hi) hi = x[i], iHi = i;
     }
   }
+  if (iHi > 0 && iHi + 1 < t.size()) hi = parabolicExtreme(x[iHi - 1], x[iHi], x[iHi + 1]);
+  if (iLo > 0 && iLo + 1 < t.size()) lo = parabolicExtreme(x[iLo - 1], x[iLo], x[iLo + 1]);
   return 0.5 * (hi - lo);
 }
 

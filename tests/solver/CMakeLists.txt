@@ -18,3 +18,13 @@ add_test(NAME cli.gen_case_rejects_unknown_field
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(cli.gen_case_rejects_out_of_range_field cli.gen_case_rejects_unknown_field
                      PROPERTIES LABELS driver)
+
+# The validation suite (driver validate) on two 3-unit runs: the machinery, not the physics.
+add_executable(validation_solver_tests validation_solver_test.cpp)
+target_link_libraries(validation_solver_tests PRIVATE driver_openfoam GTest::gtest_main)
+target_compile_definitions(validation_solver_tests PRIVATE
+  PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/solver-tests")
+perceptfoam_warnings(validation_solver_tests)
+add_dependencies(validation_solver_tests perceptFoam)
+gtest_discover_tests(validation_solver_tests PROPERTIES LABELS solver TIMEOUT 600
+                     DISCOVERY_TIMEOUT 60)

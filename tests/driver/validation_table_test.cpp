@@ -1,0 +1,194 @@
+// The validation suite's table writer, case list, and the in-line oscillation of the case writer
+// (no solver run: see tests/solver/validation_solver_test.cpp for that).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "driver/case_writer.hpp"
+#include "driver/trajectory.hpp"
+#include "driver/validation.hpp"
+
+namespace perceptfoam {
+namespace {
+
+WakeStatistics stats(double cd, double cl, double st) {
+  WakeStatistics s;
+  s.transient = 75;
+  s.windowStart = 76.2;
+  s.windowEnd = 148.1;
+  s.periods = 12;
+  s.cdMean = cd;
+  s.clAmplitude = cl;
+  s.clMax = cl;
+  s.strouhal = s.frequencyFft = st;
+  s.strouhalCrossings = s.frequencyCrossings = st;
+  return s;
+}
+
+ValidationCaseResult result(const std::string& name, const std::string& kind, double cd, double cl,
+                            double st) {
+  ValidationCaseResult r;
+  r.name = name;
+  r.description = "test case";
+  r.preset = "small";
+  r.cells = 8256;
+  r.deltaT = 0.02;
+  r.duration = 150;
+  r.wallSeconds = 900;
+  r.stats = stats(cd, cl, st);
+  r.quantities = referenceQuantities(kind, r.stats);
+  return r;
+}
+
+TEST(ValidationTable, ComparesWithThePaperAndTheTargets) {
+  ValidationReport report;
+  // Re 100: Cd 1% high (meets 3%), Cl amplitude 20% low (misses 10%), St exactly the paper's.
+  report.cases.push_back(result("cylinder100", "cylinder100", 1.342 * 1.01, 0.344 * 0.8, 0.167));
+  report.cases.push_back(result("oscillating", "oscillating", 1.71 * 1.06, 0.91, 0.16));
+  const std::string md = validationTableMarkdown(report);
+  EXPECT_NE(md.find("| cylinder100 | small | 8256 | 0.02 | 150.0 (75.0) | 12 | 900 (6.0) | "
+                    "mean Cd | 1.3554 | 1.342 | 1.383, 1.350, 1.400, 1.420 | +1.0% | ±3% | yes |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| Cl amplitude | 0.2752 | 0.344 | 0.350, 0.339, 0.340, 0.290 | -20.0% | "
+                    "±10% | no |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| St | 0.1670 | 0.167 | Williamson 0.166 | +0.0% | ±3% | yes |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| mean Cd | 1.8126 | 1.710 | 1.70 (Su), 1.68 (Hurlbut) | +6.0% | ±5% | no |"),
+            std::string::npos)
+      << md;
+
+  const nlohmann::json j = validationTableJson(report);
+  EXPECT_EQ(j.at("format"), "perceptfoam validation v1");
+  ASSERT_EQ(j.at("cases").size(), 2u);
+  const nlohmann::json& q = j.at("cases")[0].at("quantities");
+  EXPECT_EQ(q[0].at("name"), "mean Cd");
+  EXPECT_NEAR(q[0].at("relativeError").get<double>(), 0.01, 1e-12);
+  EXPECT_EQ(q[0].at("meetsTarget"), true);
+  EXPECT_EQ(q[1].at("meetsTarget"), false);
+  EXPECT_DOUBLE_EQ(j.at("cases")[0].at("wallSecondsPerUnit").get<double>(), 6.0);
+  EXPECT_EQ(j.at("cases")[0].at("statistics").at("periods"), 12);
+  EXPECT_FALSE(j.contains("convergence"));
+}
+
+TEST(ValidationTable, MissingEstimatesAndConvergenceSummary) {
+  ValidationReport report;
+  ValidationCaseResult shortRun = result("cylinder80", "cylinder80", 1.4, NAN, NAN);
+  shortRun.stats.periods = 0;
+  report.cases.push_back(shortRun);
+  report.cases.push_back(result("convergence-small", "convergence", 0.50, 0.80, 0.15));
+  report.cases.push_back(result("convergence-medium", "convergence", 0.55, 1.00, 0.16));
+  report.convergence = ConvergenceSummary{"small", "medium", 0.50, 0.55, 0.80, 1.00};
+  const std::string md = validationTableMarkdown(report);
+  // no estimate: "-" for the value, the comparison and the verdict; no paper value at Re 80 Cd
+  EXPECT_NE(md.find("| St | - | 0.153 | Williamson 0.15 | - | ±3% | - |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| mean Cd | 1.4000 | - | - | - | - | - |"), std::string::npos) << md;
+  EXPECT_NE(md.find("mean Cd 0.5000 (small) vs 0.5500 (medium), -9.1%; Cl amplitude 0.8000 vs "
+                    "1.0000, -20.0%"),
+            std::string::npos)
+      << md;
+  const nlohmann::json j = validationTableJson(report);
+  EXPECT_TRUE(j.at("cases")[0].at("quantities")[2].at("measured").is_null());
+  EXPECT_NEAR(j.at("convergence").at("relativeDifferenceCl").get<double>(), -0.2, 1e-12);
+}
+
+TEST(ValidationCases, NamesAreCheckedAndOrdered) {
+  EXPECT_EQ(validationCaseNames({"convergence", "cylinder100"}),
+            (std::vector<std::string>{"cylinder100", "convergence"}));
+  EXPECT_EQ(validationCaseNames({"all"}).size(), 5u);
+  try {
+    validationCaseNames({"cylinder90"});
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown case 'cylinder90' (allowed: cylinder80"),
+              std::string::npos);
+  }
+  ValidationOptions options;
+  options.outDir = "unused";
+  options.duration = 10;
+  options.transient = 10;
+  try {
+    runValidation(options);
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("--transient = 10 must be in [0, duration = 10)"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(InlineOscillation, ConfigRangesAreChecked) {
+  auto parse = [](const std::string& text) {
+    return parseCaseConfig(nlohmann::json::parse(text), "osc.json");
+  };
+  EXPECT_EQ(parse(R"({"obstacle": {"inlineAmplitude": 0.14, "inlineFrequency": 0.33}})")
+                .obstacle.inlineAmplitude,
+            0.14);
+  try {
+    parse(R"({"obstacle": {"inlineAmplitude": 0.6}})");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("osc.json: field 'obstacle.inlineAmplitude' = 0.6 is out "
+                                         "of range [0, 0.5]"),
+              std::string::npos)
+        << e.what();
+  }
+  try {
+    parse(R"({"obstacle": {"inlineAmplitude": 0.4, "inlineFrequency": 1}})");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("peak in-line speed 2 pi A f"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(InlineOscillation, CommandsAreASineAfterTheFirstQuarterPeriod) {
+  CaseConfig config = parseCaseConfig(nlohmann::json::parse(
+                                          R"({"geometry": "singleCylinder", "endTime": 40,
+              "obstacle": {"inlineAmplitude": 0.14, "inlineFrequency": 0.334}})"),
+                                      "osc.json");
+  const std::vector<MoveCommand> commands = inlineOscillationCommands(config);
+  ASSERT_FALSE(commands.empty());
+  EXPECT_GE(commands.back().tEnd, 40);
+  const double T = 1 / 0.334;
+  for (double t = T / 4; t < 40; t += 0.037) {
+    EXPECT_NEAR(halfCosinePosition(commands, 0, t), 0.14 * std::sin(2 * M_PI * 0.334 * t), 1e-12)
+        << t;
+  }
+  config.obstacle.inlineAmplitude = 0;
+  EXPECT_TRUE(inlineOscillationCommands(config).empty());
+}
+
+TEST(InlineOscillation, CaseCombinesBothMotionsWithMultiMotion) {
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / "perceptfoam-inline-case";
+  std::filesystem::remove_all(dir);
+  CaseWriterOptions options = defaultCaseWriterOptions();
+  options.pluginDir = dir.string() + "-lib";  // writeCase only checks that the plugin exists
+  std::filesystem::create_directories(options.pluginDir);
+  std::ofstream(options.pluginDir / "libperceptFoam.so") << "";
+  const CaseConfig config = parseCaseConfig(nlohmann::json::parse(
+                                                R"({"geometry": "singleCylinder", "endTime": 10,
+              "obstacle": {"inlineAmplitude": 0.14, "inlineFrequency": 0.334}})"),
+                                            "osc.json");
+  writeCase(config, dir, options);
+  std::ifstream in(dir / "constant" / "dynamicMeshDict");
+  std::stringstream dict;
+  dict << in.rdbuf();
+  const std::string text = dict.str();
+  EXPECT_NE(text.find("solidBodyMotionFunction multiMotion;"), std::string::npos) << text;
+  EXPECT_NE(text.find("\"<case>/commands/obstacleInline.txt\""), std::string::npos);
+  EXPECT_NE(text.find("axis            (1 0 0);"), std::string::npos);
+  EXPECT_EQ(text.find("agentZone"), std::string::npos);  // single cylinder
+  EXPECT_TRUE(std::filesystem::exists(dir / "commands" / "obstacleInline.txt"));
+  std::filesystem::remove_all(dir);
+  std::filesystem::remove_all(options.pluginDir);
+}
+
+}  // namespace
+}  // namespace perceptfoam

@@ -1,0 +1,82 @@
+// The validation suite on the real solver, as short as CI allows: the machinery (gen-case,
+// simulate, estimators, table, figures, resume), not converged wake statistics.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "driver/dataset.hpp"
+#include "driver/validation.hpp"
+#include "tests/solver/solver_test_support.hpp"
+
+namespace perceptfoam {
+namespace {
+
+using perceptfoam::testing::testCaseDir;
+namespace fs = std::filesystem;
+
+TEST(Validation, ShortSingleAndOscillatingCylinderRunsGiveATable) {
+  ValidationOptions options;
+  options.outDir = testCaseDir();
+  options.cases = {"cylinder100", "oscillating"};
+  options.preset = "small";
+  options.duration = 3;
+  options.transient = 1;                // the impulsive start's drag spike is over by t = 1
+  options.oscillationFrequency = 0.33;  // about twice the small mesh's shedding frequency
+  const ValidationReport report = runValidation(options);
+  ASSERT_EQ(report.cases.size(), 2u);
+
+  const ValidationCaseResult& fixed = report.cases[0];
+  EXPECT_EQ(fixed.name, "cylinder100");
+  EXPECT_EQ(fixed.cells, 8256);
+  EXPECT_DOUBLE_EQ(fixed.deltaT, 0.02);
+  EXPECT_NEAR(fixed.duration, 3, 1e-9);
+  EXPECT_GT(fixed.wallSeconds, 0);
+  // No whole shedding period in 3 units: the estimator falls back to the time average over
+  // [1, 3], which for a cylinder after the start-up lies in a broad physical band.
+  EXPECT_EQ(fixed.stats.periods, 0);
+  EXPECT_GT(fixed.stats.cdMean, 1.0);
+  EXPECT_LT(fixed.stats.cdMean, 2.0);
+  EXPECT_TRUE(std::isnan(fixed.stats.strouhal));
+
+  // The in-line oscillation x = 0.14 sin(2 pi 0.33 t) adds the added-mass force, about
+  // +-2 (1 + Ca) (pi / 4) A (2 pi f)^2 ~ +-1.9 in Cd: a swing the fixed cylinder does not have.
+  const ValidationCaseResult& moving = report.cases[1];
+  EXPECT_EQ(moving.name, "oscillating");
+  EXPECT_DOUBLE_EQ(moving.extra.at("frequency").get<double>(), 0.33);
+  auto swing = [&](const std::string& name) {
+    const DataSet data = readDataSet((options.outDir / name / "samples.h5").string());
+    double lo = 1e9, hi = -1e9;
+    for (std::size_t i = 0; i < data.size(); ++i) {
+      if (data.time[i] < 1 - 1e-9) continue;
+      lo = std::min(lo, data.agentCd[i]);
+      hi = std::max(hi, data.agentCd[i]);
+    }
+    return hi - lo;
+  };
+  EXPECT_LT(swing("cylinder100"), 0.5);
+  EXPECT_GT(swing("oscillating"), 1.5);
+
+  for (const char* file : {"validation.md", "validation.json", "manifest.json"}) {
+    EXPECT_TRUE(fs::exists(options.outDir / file)) << file;
+  }
+  for (const char* figure : {"cylinder100.png", "oscillating.png", "mesh_cylinder100.png"}) {
+    EXPECT_TRUE(fs::exists(options.outDir / "figures" / figure))
+        << figure << ": see " << (options.outDir / "plot.log").string();
+  }
+
+  // Running the same command again resumes: nothing is re-simulated, the numbers are the same.
+  options.plots = false;
+  const auto start = std::chrono::steady_clock::now();
+  const ValidationReport again = runValidation(options);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 30);
+  EXPECT_DOUBLE_EQ(again.cases[0].stats.cdMean, fixed.stats.cdMean);
+
+  // Another duration in the same folder is refused instead of mixing runs.
+  options.duration = 4;
+  EXPECT_THROW(runValidation(options), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace perceptfoam

@@ -440,6 +440,14 @@ ValidationReport runValidation(const ValidationOptions& options) {
   if (options.oscillationFrequency) suite["oscillationFrequency"] = *options.oscillationFrequency;
   report.manifest = makeManifest(suite, std::nullopt, options.commandLine);
 
+  std::string failed;
+  for (const std::string& e : errors) {
+    if (!e.empty()) failed += "\n  " + e;
+  }
+  if (report.cases.empty()) {  // keep the table of an earlier run rather than an empty one
+    throw std::runtime_error("validate: every case failed; nothing written:" + failed);
+  }
+
   const fs::path mdFile = options.outDir / "validation.md";
   std::ofstream(mdFile) << "# PerceptFoam solver validation (SPEC section 8)\n\n"
                         << validationTableMarkdown(report);
@@ -447,7 +455,7 @@ ValidationReport runValidation(const ValidationOptions& options) {
   writeJsonAtomically((options.outDir / "manifest.json").string(), report.manifest);
   std::cerr << "validate: wrote " << mdFile.string() << " and validation.json" << std::endl;
 
-  if (options.plots && !report.cases.empty()) {
+  if (options.plots) {
     const std::string script = std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/plot_validation.py";
     const std::string log = (options.outDir / "plot.log").string();
     ChildProcess plot =
@@ -462,10 +470,6 @@ ValidationReport runValidation(const ValidationOptions& options) {
     }
   }
 
-  std::string failed;
-  for (const std::string& e : errors) {
-    if (!e.empty()) failed += "\n  " + e;
-  }
   if (!failed.empty()) {
     throw std::runtime_error(
         "validate: some cases failed (the table holds the others; run the same command again to "

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "driver/dataset.hpp"
+#include "driver/manifest.hpp"
 #include "driver/validation.hpp"
 #include "tests/solver/solver_test_support.hpp"
 
@@ -76,6 +77,8 @@ TEST(Validation, ShortSingleAndOscillatingCylinderRunsGiveATable) {
   // Another duration in the same folder is refused instead of mixing runs.
   options.duration = 4;
   EXPECT_THROW(runValidation(options), std::runtime_error);
+  EXPECT_NE(readJsonFile((options.outDir / "validation.json").string()).at("cases").size(), 0u)
+      << "a run whose every case failed must not replace the earlier table";
 }
 
 }  // namespace

@@ -120,17 +120,6 @@ void setEntry(std::string& dict, const std::string& key, const std::string& valu
   dict.replace(match.position(0), match.length(0), match[1].str() + key + padding + value + ";");
 }
 
-// Removes the sub-dictionary `name { ... }` (indented as in the template) from a dictionary text.
-void removeBlock(std::string& dict, const std::string& name, const fs::path& file) {
-  const std::string open = "\n    " + name + "\n    {";
-  const std::size_t begin = dict.find(open);
-  const std::size_t end = dict.find("\n    }", begin == std::string::npos ? 0 : begin);
-  if (begin == std::string::npos || end == std::string::npos) {
-    throw std::runtime_error(file.string() + ": template has no block '" + name + "'");
-  }
-  dict.erase(begin, end + 6 - begin);
-}
-
 // Replaces the sub-dictionary `name { ... }` (indented as in the template) with `replacement`.
 void replaceBlock(std::string& dict, const std::string& name, const std::string& replacement,
                   const fs::path& file) {
@@ -266,7 +255,7 @@ nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
   if (!twoCylinders) {
     const fs::path dynamicMeshDict = outDir / "constant" / "dynamicMeshDict";
     std::string dict = readText(dynamicMeshDict);
-    removeBlock(dict, "agentZone", dynamicMeshDict);
+    replaceBlock(dict, "agentZone", "", dynamicMeshDict);
     writeText(dynamicMeshDict, dict);
     const fs::path setFieldsDict = outDir / "system" / "setFieldsDict";
     std::string fields = readText(setFieldsDict);

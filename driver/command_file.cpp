@@ -17,19 +17,6 @@ const char* const kHeader =
     "# perceptfoam motion commands v1\n"
     "# seq  tStart  tEnd  yTarget\n";
 
-std::vector<std::string_view> splitWhitespace(std::string_view line) {
-  std::vector<std::string_view> fields;
-  size_t i = 0;
-  auto isSpace = [](char c) { return c == ' ' || c == '\t' || c == '\r'; };
-  while (i < line.size()) {
-    while (i < line.size() && isSpace(line[i])) ++i;
-    size_t start = i;
-    while (i < line.size() && !isSpace(line[i])) ++i;
-    if (i > start) fields.push_back(line.substr(start, i - start));
-  }
-  return fields;
-}
-
 // Parses the complete lines of `text`. `completeBytes` receives the length of the prefix made of
 // complete lines (everything up to and including the last newline).
 std::vector<MoveCommand> parseCommandText(const std::string& text, const std::string& path,

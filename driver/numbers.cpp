@@ -66,4 +66,17 @@ std::string Interval::text() const {
          (hiOpen ? ")" : "]");
 }
 
+std::vector<std::string_view> splitWhitespace(std::string_view line) {
+  std::vector<std::string_view> fields;
+  size_t i = 0;
+  auto isSpace = [](char c) { return c == ' ' || c == '\t' || c == '\r'; };
+  while (i < line.size()) {
+    while (i < line.size() && isSpace(line[i])) ++i;
+    size_t start = i;
+    while (i < line.size() && !isSpace(line[i])) ++i;
+    if (i > start) fields.push_back(line.substr(start, i - start));
+  }
+  return fields;
+}
+
 }  // namespace perceptfoam

@@ -9,11 +9,15 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace perceptfoam {
 
 // Shortest text that parses back to exactly `value`; integral values without exponent or dot.
 std::string formatNumber(double value);
+
+// The fields of a line separated by spaces, tabs (and a trailing '\r'), as views into `line`.
+std::vector<std::string_view> splitWhitespace(std::string_view line);
 
 // Parses the whole of `text` as a double (no leading/trailing characters allowed; "nan" and "inf"
 // are accepted, so callers that need finite values check std::isfinite). nullopt on failure.

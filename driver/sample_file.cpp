@@ -18,19 +18,6 @@ constexpr int kFixedColumns = 7;  // time agentY obstacleY agentCd agentCl obsta
 const char* const kColumnNames[kFixedColumns] = {"time",    "agentY",     "obstacleY", "agentCd",
                                                  "agentCl", "obstacleCd", "obstacleCl"};
 
-std::vector<std::string_view> splitWhitespace(std::string_view line) {
-  std::vector<std::string_view> fields;
-  size_t i = 0;
-  auto isSpace = [](char c) { return c == ' ' || c == '\t' || c == '\r'; };
-  while (i < line.size()) {
-    while (i < line.size() && isSpace(line[i])) ++i;
-    size_t start = i;
-    while (i < line.size() && !isSpace(line[i])) ++i;
-    if (i > start) fields.push_back(line.substr(start, i - start));
-  }
-  return fields;
-}
-
 [[noreturn]] void failAt(const std::string& path, std::uint64_t line, const std::string& reason) {
   throw SampleFileError(path + ":" + std::to_string(line) + ": " + reason);
 }

@@ -9,7 +9,7 @@
 #
 # Usage: benchmarks/coupling_overhead.sh [WORK_DIR] [PRESETS...]
 #   env UNITS (simulated units per overhead run, default 10), REPEATS (default 3),
-#   STEPS (time steps per preset timing, default 60)
+#   STEPS (time steps per preset timing, default 60), SKIP_OVERHEAD=1 (only part 2)
 # Nothing else should run on the machine meanwhile (one core is used; np 2 uses both).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -18,11 +18,19 @@ work="${1:-$root/runs/bench-coupling}"; shift || true
 presets=("$@"); [ ${#presets[@]} -gt 0 ] || presets=(small medium paperCoarse paperFine)
 units="${UNITS:-10}"; repeats="${REPEATS:-3}"; steps="${STEPS:-60}"
 mkdir -p "$work"
+export WM_PROJECT_DIR=/usr/share/openfoam   # for foamDictionary below (cases source their own)
 
 # Wall seconds of a command (start-up and mesh reading included).
 wall_of() { local t0; t0=$(date +%s.%N); "$@"; echo "$(date +%s.%N) - $t0" | bc -l; }
+# Seconds per simulated unit from a solver log: ExecutionTime between the 10th and the last step.
+per_unit() {
+  awk -v dt="$2" '/^ExecutionTime/{n++; if (n==10) a=$3; b=$3} END{if (n>10) printf "%.4f", (b-a)/((n-10)*dt); else print 0}' "$1"
+}
+# Runs the solver in a case with the case's runtime environment, output to a log in the case.
+solve_in() { (cd "$1" && . ./caseEnvironment && overPimpleDyMFoam > "${2:-log.solver}" 2>&1); }
 
 # ---- 1. coupling overhead -------------------------------------------------------------------
+if [ -z "${SKIP_OVERHEAD:-}" ]; then
 cat > "$work/overhead.json" <<EOD
 { "endTime": $units, "writeInterval": $units,
   "agent": { "commands": [[1, 3, 0.5], [3, 5, -0.5], [5, 7, 0.5], [7, 9, 0]] } }
@@ -52,7 +60,6 @@ dm = re.sub(r"obstacleZone\s*\{[^}]*\}", """obstacleZone
     }""", dm, flags=re.S)
 open(f"{case}/constant/dynamicMeshDict", "w").write(dm)
 EOD
-solve_in() { (cd "$1" && . ./caseEnvironment && overPimpleDyMFoam > "${2:-log.solver}" 2>&1); }
 run_variant() {
   (cd "$1" && rm -rf [1-9]* 0.[0-9]* postProcessing log.solver)
   wall_of solve_in "$1"
@@ -66,6 +73,7 @@ done
 ratio=$(echo "$ours_total / $builtin_total" | bc -l)
 printf "coupling overhead (ours / built-in, %s repeats of %s units): %.3f (goal <= 1.02)\n" \
   "$repeats" "$units" "$ratio"
+fi
 
 # ---- 2. cost per preset ------------------------------------------------------------------------
 printf "\n| preset | cells | dt | serial wall-s/unit | np 2 wall-s/unit | np2/serial |\n|---|---|---|---|---|---|\n"
@@ -78,7 +86,7 @@ for preset in "${presets[@]}"; do
   cells=$(sed -n 's/^ *cells: *//p' "$dir/log.checkMesh")
   end=$(echo "$dt * $steps" | bc -l)
   sed -i "s/^endTime .*/endTime         $end;/" "$dir/system/caseParameters"
-  serial=$(wall_of solve_in "$dir" log.serial)
+  solve_in "$dir" log.serial
   (cd "$dir" && rm -rf [1-9]* 0.[0-9]* postProcessing)
   cat > "$dir/system/decomposeParDict" <<EOD
 FoamFile { version 2.0; format ascii; class dictionary; object decomposeParDict; }
@@ -86,14 +94,12 @@ numberOfSubdomains 2;
 method hierarchical;
 coeffs { n (2 1 1); }
 EOD
-  (cd "$dir" && . ./caseEnvironment && decomposePar -force > log.decomposePar 2>&1)
-  solve_parallel() { (cd "$1" && . ./caseEnvironment &&
-    mpirun --allow-run-as-root -np 2 overPimpleDyMFoam -parallel > log.parallel 2>&1); }
-  parallel=$(wall_of solve_parallel "$dir")
-  sim=$(echo "$dt * $steps" | bc -l)
-  s_unit=$(echo "$serial / $sim" | bc -l); p_unit=$(echo "${parallel:-0} / $sim" | bc -l)
+  (cd "$dir" && . ./caseEnvironment && decomposePar -force > log.decomposePar 2>&1 &&
+   mpirun --allow-run-as-root -np 2 overPimpleDyMFoam -parallel > log.parallel 2>&1) || true
+  s_unit=$(per_unit "$dir/log.serial" "$dt"); p_unit=$(per_unit "$dir/log.parallel" "$dt")
   printf "| %s | %s | %s | %.2f | %.2f | %.2f |\n" "$preset" "$cells" "$dt" "$s_unit" "$p_unit" \
     "$(echo "$p_unit / $s_unit" | bc -l)"
 done
-echo "(wall-s per unit over $steps steps from the impulsive start, start-up included; the start"
-echo " costs more pressure iterations per step than developed flow)"
+echo "(seconds per unit from the solver's ExecutionTime between step 10 and the last of $steps steps"
+echo " after the impulsive start, which costs more pressure iterations per step than developed flow;"
+echo " for np 2 the master's ExecutionTime, which includes its MPI waits)"

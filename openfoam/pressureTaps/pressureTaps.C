@@ -86,9 +86,8 @@ Foam::label Foam::functionObjects::pressureTaps::patchIndex(const word& name) co
 }
 
 Foam::functionObjects::pressureTaps::cylinderState Foam::functionObjects::pressureTaps::cylinder(
-    label patchi) const {
+    label patchi, const volTensorField& gradU) const {
   const volScalarField& p = lookupObject<volScalarField>(pName_);
-  const volVectorField& U = lookupObject<volVectorField>(UName_);
   const dictionary& transport = lookupObject<dictionary>("transportProperties");
   const dimensionedScalar nu("nu", dimViscosity, transport);
 
@@ -98,8 +97,7 @@ Foam::functionObjects::pressureTaps::cylinderState Foam::functionObjects::pressu
 
   // Wall shear from the velocity gradient's boundary value, as OpenFOAM's
   // forces function object does for a laminar incompressible flow.
-  const tmp<volTensorField> gradU = fvc::grad(U);
-  const symmTensorField devReff(-nu.value() * dev(twoSymm(gradU().boundaryField()[patchi])));
+  const symmTensorField devReff(-nu.value() * dev(twoSymm(gradU.boundaryField()[patchi])));
 
   // Sf points out of the fluid, into the cylinder: p Sf is the pressure force on it.
   vector force = sum(Sf * p.boundaryField()[patchi]) + sum(Sf & devReff);
@@ -194,14 +192,16 @@ bool Foam::functionObjects::pressureTaps::execute() {
   }
   lastSampleIndex_ = sampleIndex;
 
+  // One velocity gradient for both cylinders' wall shear.
+  const tmp<volTensorField> gradU = fvc::grad(lookupObject<volVectorField>(UName_));
   const label agentPatch = patchIndex(agentPatchName_);
-  const cylinderState agent = cylinder(agentPatch);
+  const cylinderState agent = cylinder(agentPatch, gradU());
   const scalarField taps = tapPressures(agentPatch, agent.centre);
 
   const scalar nan = std::numeric_limits<scalar>::quiet_NaN();
   cylinderState obstacle{vector(nan, nan, nan), vector(nan, nan, nan)};
   if (!obstaclePatchName_.empty()) {
-    obstacle = cylinder(patchIndex(obstaclePatchName_));
+    obstacle = cylinder(patchIndex(obstaclePatchName_), gradU());
   }
 
   if (Pstream::master()) {

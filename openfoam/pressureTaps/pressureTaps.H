@@ -52,6 +52,7 @@ Usage
 #include "fvMeshFunctionObject.H"
 #include "scalarField.H"
 #include "vectorField.H"
+#include "volFields.H"
 
 namespace Foam {
 namespace functionObjects {
@@ -83,7 +84,7 @@ class pressureTaps : public fvMeshFunctionObject {
   label patchIndex(const word& name) const;
 
   //- Area-weighted centre and pressure + viscous force of a patch (collective)
-  cylinderState cylinder(label patchi) const;
+  cylinderState cylinder(label patchi, const volTensorField& gradU) const;
 
   //- Pressure at the taps of the agent (collective; meaningful on master)
   scalarField tapPressures(label patchi, const vector& centre) const;

@@ -78,7 +78,10 @@ fs::path makeDataSet(const DataSetSpec& spec, const DataSetRunOptions& options) 
   const nlohmann::json wanted = toJson(spec.config);
   if (fs::exists(caseDir / "perceptfoam.json")) {
     std::ifstream in(caseDir / "perceptfoam.json");
-    const nlohmann::json existing = nlohmann::json::parse(in).at("config");
+    // Re-read through the parser so that fields added to the config since the case was written
+    // take their defaults: only a real difference in the case refuses the folder.
+    const nlohmann::json existing = toJson(parseCaseConfig(
+        nlohmann::json::parse(in).at("config"), (caseDir / "perceptfoam.json").string()));
     if (existing != wanted) {
       throw std::runtime_error(caseDir.string() +
                                " holds a case with another config; remove it or choose another "

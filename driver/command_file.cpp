@@ -81,6 +81,24 @@ std::string formatCommandLine(std::uint64_t seq, const MoveCommand& command) {
          formatNumber(command.tEnd) + "  " + formatNumber(command.yTarget);
 }
 
+std::size_t truncateCommandFile(const std::string& path, double time, double yMin, double yMax) {
+  const std::vector<MoveCommand> commands = parseCommandFile(path, yMin, yMax);
+  std::string text = kHeader;
+  std::size_t kept = 0;
+  for (const MoveCommand& command : commands) {
+    // Commands end on sample times; a tolerance far below one time step absorbs the rounding
+    // of a time read back from a folder name.
+    if (command.tEnd > time + 1e-6) break;
+    text += formatCommandLine(kept++, command) + "\n";
+  }
+  try {
+    writeFileAtomically(path, text);
+  } catch (const std::runtime_error& error) {
+    throw CommandFileError(error.what());
+  }
+  return commands.size() - kept;
+}
+
 CommandFileWriter::CommandFileWriter(std::string path, double yMin, double yMax)
     : path_(std::move(path)), yMin_(yMin), yMax_(yMax) {
   struct stat info;

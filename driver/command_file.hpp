@@ -35,6 +35,12 @@ class CommandFileError : public std::runtime_error {
 std::vector<MoveCommand> parseCommandFile(const std::string& path, double yMin = -1.0,
                                           double yMax = 1.0);
 
+// Cuts the file back to the commands that end at or before `time` (an environment returning to a
+// state saved at that time); the file is rewritten atomically. Returns the number of commands
+// removed. Only while no solver reads the file.
+std::size_t truncateCommandFile(const std::string& path, double time, double yMin = -1.0,
+                                double yMax = 1.0);
+
 // One command as it appears in the file, without the newline: "3  10  15  0.5".
 std::string formatCommandLine(std::uint64_t seq, const MoveCommand& command);
 

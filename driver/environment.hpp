@@ -17,6 +17,9 @@ namespace perceptfoam {
 struct AgentMove {
   double yTarget = 0.0;
   double duration = 1.0;
+  // Make the state at the end of this move durable, so that restoreState(end time) can return to
+  // it later, also from another process after a crash (an RL episode ends with such a move).
+  bool saveStateAfter = false;
 };
 
 class FluidEnvironment {
@@ -30,6 +33,11 @@ class FluidEnvironment {
   // Performs one move and returns the samples taken during it: times in (t0, t0 + duration],
   // where t0 = time() before the call. Blocks until they exist.
   virtual std::vector<Sample> step(const AgentMove& move) = 0;
+
+  // Returns to the state saved at `time` by a move with saveStateAfter (in this run or an earlier
+  // one), discarding everything after it, and returns no samples: the caller kept those it
+  // needs. Used instead of reset() to resume, and to redo an episode after a solver failure.
+  virtual void restoreState(double time) = 0;
 
   // Simulated time up to which samples have been returned.
   virtual double time() const = 0;

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "driver/file_util.hpp"
 #include "driver/numbers.hpp"
 #include "driver/trajectory.hpp"
 
@@ -15,6 +16,14 @@ namespace fs = std::filesystem;
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// Times read back from folder names carry rounding far below one time step.
+constexpr double kTimeTolerance = 1e-6;
+
+std::string commandFilePath(const fs::path& caseDir) {
+  return (caseDir / "commands" / "agent.txt").string();
+}
+fs::path stopFilePath(const fs::path& caseDir) { return caseDir / "commands" / "stop.txt"; }
 
 double secondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
@@ -100,8 +109,9 @@ OpenFoamEnvironment::~OpenFoamEnvironment() { close(); }
 std::vector<Sample> OpenFoamEnvironment::reset() {
   close();
   meshCase(caseDir_);
-  const fs::path samplesDir = caseDir_ / "postProcessing" / options_.sampleFunction;
-  commands_ = std::make_unique<CommandFileWriter>((caseDir_ / "commands" / "agent.txt").string());
+  commands_ = std::make_unique<CommandFileWriter>(commandFilePath(caseDir_));
+  // A stop request left by a killed run would end this one early at a time it never asked for.
+  fs::remove(stopFilePath(caseDir_));
 
   // A resumed case continues from its last written time; moves already in the command file
   // beyond it are replayed by the solver, so the environment's time is the commanded horizon.
@@ -112,26 +122,105 @@ std::vector<Sample> OpenFoamEnvironment::reset() {
     agentY_ = last->yTarget;
     time_ = std::max(time_, last->tEnd);
   }
-
-  // Samples already on disk (earlier runs) are not this run's: skip them. The tail also skips
-  // the restarted solver's recomputation of any of them.
-  tail_ = std::make_unique<SampleTail>(samplesDir.string());
-  tail_->poll();
-  solver_ = startSolver(caseDir_, options_);
+  startSolverHere();
   if (time_ > restartTime) return waitForSamples(time_);
   return {};
 }
 
+void OpenFoamEnvironment::restoreState(double time) {
+  close();
+  meshCase(caseDir_);
+  // Everything after the saved state goes: later time folders, the samples of solver runs that
+  // started at or after it (the restarted solver writes them again), later commands.
+  for (const fs::directory_entry& entry : fs::directory_iterator(caseDir_)) {
+    const std::optional<double> t = parseDouble(entry.path().filename().string());
+    if (entry.is_directory() && t && *t > time + kTimeTolerance) fs::remove_all(entry.path());
+  }
+  const double written = latestWrittenTime(caseDir_);
+  if (std::abs(written - time) > kTimeTolerance) {
+    throw SolverError(caseDir_.string() + ": no saved state at t = " + formatNumber(time) +
+                      " (the latest time folder is " + formatNumber(written) + ")");
+  }
+  const fs::path samplesDir = caseDir_ / "postProcessing" / options_.sampleFunction;
+  if (fs::is_directory(samplesDir)) {
+    for (const fs::directory_entry& entry : fs::directory_iterator(samplesDir)) {
+      const std::optional<double> t0 = parseDouble(entry.path().filename().string());
+      if (t0 && *t0 > time - kTimeTolerance) fs::remove_all(entry.path());
+    }
+  }
+  const std::string commandFile = commandFilePath(caseDir_);
+  if (fs::exists(commandFile)) truncateCommandFile(commandFile, time);
+  fs::remove(stopFilePath(caseDir_));
+  commands_ = std::make_unique<CommandFileWriter>(commandFile);
+
+  time_ = time;
+  agentY_ = info_.agentY0;
+  if (const std::optional<MoveCommand>& last = commands_->lastCommand()) agentY_ = last->yTarget;
+  startSolverHere();
+}
+
+void OpenFoamEnvironment::startSolverHere() {
+  // Samples already on disk (earlier runs) are not this run's: skip them. The tail also skips
+  // the restarted solver's recomputation of any of them.
+  tail_ = std::make_unique<SampleTail>(
+      (caseDir_ / "postProcessing" / options_.sampleFunction).string());
+  tail_->poll();
+  solver_ = startSolver(caseDir_, options_);
+  ++solverStarts_;
+}
+
 std::vector<Sample> OpenFoamEnvironment::step(const AgentMove& move) {
-  if (!solver_) throw std::logic_error("OpenFoamEnvironment::step before reset()");
+  if (!commands_) throw std::logic_error("OpenFoamEnvironment::step before reset()");
+  // The solver stopped after the last saved state; it continues from the fields it wrote.
+  if (!solver_) startSolverHere();
   const double interval = info_.sampleInterval;
   const long steps = std::max(1L, std::lround(std::ceil(move.duration / interval - 1e-9)));
   const MoveCommand command{time_, quantizeTime(time_ + steps * interval, interval), move.yTarget};
+  // The stop request must be on disk before the command that lets the solver reach its time.
+  if (move.saveStateAfter)
+    writeFileAtomically(stopFilePath(caseDir_), formatNumber(command.tEnd) + "\n");
   commands_->append(command);
   std::vector<Sample> samples = waitForSamples(command.tEnd);
   time_ = command.tEnd;
   agentY_ = move.yTarget;
+  if (move.saveStateAfter) finishSavedState(command.tEnd);
   return samples;
+}
+
+void OpenFoamEnvironment::finishSavedState(double time) {
+  const fs::path log = caseDir_ / options_.logName;
+  const std::optional<ProcessStatus> status = solver_->waitFor(options_.stallTimeout);
+  if (!status) {
+    solver_->terminate();
+    solver_.reset();
+    throw SolverError("solver in " + caseDir_.string() +
+                      " did not stop after writing t = " + formatNumber(time) + " within " +
+                      formatNumber(options_.stallTimeout) + " wall seconds; last lines of " +
+                      log.string() + ":\n" + tailOfFile(log.string(), 30));
+  }
+  solver_.reset();
+  if (!status->succeeded()) {
+    throw SolverError("solver in " + caseDir_.string() + " " + status->describe() +
+                      " while writing the state at t = " + formatNumber(time) + "; last lines of " +
+                      log.string() + ":\n" + tailOfFile(log.string(), 30));
+  }
+  const double written = latestWrittenTime(caseDir_);
+  if (std::abs(written - time) > kTimeTolerance) {
+    throw SolverError("solver in " + caseDir_.string() + " stopped without writing t = " +
+                      formatNumber(time) + " (latest time folder " + formatNumber(written) +
+                      "); is the writeAndStop function object in system/controlDict?");
+  }
+  fs::remove(stopFilePath(caseDir_));
+  savedStates_.push_back(time);
+  while (savedStates_.size() > static_cast<size_t>(keptSavedStates_) + 1) {
+    const double old = savedStates_.front();
+    savedStates_.erase(savedStates_.begin());
+    for (const fs::directory_entry& entry : fs::directory_iterator(caseDir_)) {
+      const std::optional<double> t = parseDouble(entry.path().filename().string());
+      if (entry.is_directory() && t && *t > 0 && std::abs(*t - old) < kTimeTolerance)
+        fs::remove_all(entry.path());
+    }
+  }
 }
 
 std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
@@ -156,6 +245,9 @@ std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
     }
     const ProcessStatus status = solver_->poll();
     if (!status.running()) {
+      // It may have written the last samples just before it stopped (a saved state).
+      for (Sample& sample : tail_->poll()) samples.push_back(std::move(sample));
+      if (tail_->lastIndex() && *tail_->lastIndex() >= untilIndex) break;
       const fs::path log = caseDir_ / options_.logName;
       solver_.reset();
       throw SolverError("solver in " + caseDir_.string() + " " + status.describe() +

@@ -1,6 +1,8 @@
 // The fluid environment on the real solver: overPimpleDyMFoam running continuously on a case
 // written by `driver gen-case`, coupled through files (docs/formats.md):
 //   driver -> solver   commands/agent.txt        one line appended per move
+//   driver -> solver   commands/stop.txt         the time at which to write the fields and stop
+//                                                (a move with saveStateAfter; writeAndStop FO)
 //   solver -> driver   postProcessing/agentTaps/<t0>/samples.dat, one line per 0.1 time units
 // The solver never runs past the last commanded time (the case has agent.waitForCommands
 // true), so the driver can read the samples of a finished move and choose the next one
@@ -67,12 +69,20 @@ class OpenFoamEnvironment : public FluidEnvironment {
 
   std::vector<Sample> reset() override;
   std::vector<Sample> step(const AgentMove& move) override;
+  void restoreState(double time) override;
   double time() const override { return time_; }
   double agentY() const override { return agentY_; }
   void close() override;
 
   // Wall seconds without a new sample before the solver counts as hung.
   void setStallTimeout(double seconds) { options_.stallTimeout = seconds; }
+
+  // Saved states (time folders written by saveStateAfter moves) kept on disk besides the newest;
+  // older ones are deleted after each save. The initial state (folder 0) is always kept.
+  void setKeptSavedStates(int count) { keptSavedStates_ = count; }
+
+  // Number of solver starts (reset, restoreState, the restart after each saved state).
+  int solverStarts() const { return solverStarts_; }
 
   // Process id of the running solver (-1 when none), for fault-injection tests.
   int solverPid() const { return solver_ ? solver_->pid() : -1; }
@@ -84,6 +94,12 @@ class OpenFoamEnvironment : public FluidEnvironment {
   // Reads new samples until one at `untilTime` arrives; throws SolverError if the solver exits
   // or stalls first.
   std::vector<Sample> waitForSamples(double untilTime);
+  // Starts the solver from the latest written time, following the samples it writes after what
+  // is on disk now.
+  void startSolverHere();
+  // After the sample at the end of a saveStateAfter move: waits for the solver to write its
+  // fields and stop, checks the time folder, deletes saved states beyond keptSavedStates_.
+  void finishSavedState(double time);
 
   std::filesystem::path caseDir_;
   SolverRunOptions options_;
@@ -94,6 +110,9 @@ class OpenFoamEnvironment : public FluidEnvironment {
   double time_ = 0.0;
   double agentY_ = 0.0;
   double solverWaitSeconds_ = 0.0;
+  int keptSavedStates_ = 1;
+  int solverStarts_ = 0;
+  std::vector<double> savedStates_;  // times of the saved states this object wrote, oldest first
 };
 
 }  // namespace perceptfoam

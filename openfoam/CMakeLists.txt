@@ -1,5 +1,6 @@
 # The OpenFOAM plugin: libperceptFoam.so, loaded by the solver through
 #   controlDict:        libs ("libperceptFoam.so");          -> pressureTaps function object
+#                                                            -> writeAndStop function object
 #   dynamicMeshDict:    motionSolverLibs ("libperceptFoam.so"); -> commandedMotion motion function
 #
 # Debian's openfoam package has the libraries but no headers: the matching source package is
@@ -33,13 +34,14 @@ target_link_options(OpenFOAM::headers INTERFACE -Wl,--no-as-needed)
 
 add_library(perceptFoam SHARED
   pressureTaps/pressureTaps.C
-  commandedMotion/commandedMotion.C)
+  commandedMotion/commandedMotion.C
+  writeAndStop/writeAndStop.C)
 set_source_files_properties(pressureTaps/pressureTaps.C commandedMotion/commandedMotion.C
-                            PROPERTIES LANGUAGE CXX)
+                            writeAndStop/writeAndStop.C PROPERTIES LANGUAGE CXX)
 # OpenFOAM v1912 is written for C++11/14.
 set_target_properties(perceptFoam PROPERTIES CXX_STANDARD 14 LIBRARY_OUTPUT_DIRECTORY
                                              ${CMAKE_BINARY_DIR}/lib)
-target_include_directories(perceptFoam PRIVATE pressureTaps commandedMotion)
+target_include_directories(perceptFoam PRIVATE pressureTaps commandedMotion writeAndStop)
 target_link_libraries(perceptFoam PRIVATE OpenFOAM::headers OpenFOAM finiteVolume meshTools
                                           dynamicMesh)
 perceptfoam_warnings(perceptFoam)

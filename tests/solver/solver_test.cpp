@@ -336,6 +336,58 @@ TEST(Coupling, LiveMovesReachTheirTargetsWithoutRestart) {
       std::string::npos);
 }
 
+// An RL episode ends with a saved state: the solver writes its fields at the move's end and stops
+// (writeAndStop), the next move restarts it from them. Returning to that state later (a resume, or
+// an episode redone after a crash) must give the very same samples, since both continue from the
+// same files.
+TEST(Coupling, SavedStateRestartsTheSameWayEveryTime) {
+  const fs::path caseDir = writeTestCase(coupledConfig());
+  SolverRunOptions options;
+  options.stallTimeout = 120;
+  OpenFoamEnvironment environment(caseDir, options);
+  environment.reset();
+  environment.step({0.3, 0.6});
+  AgentMove save{-0.2, 0.6};
+  save.saveStateAfter = true;
+  const std::vector<Sample> beforeSave = environment.step(save);
+  ASSERT_EQ(beforeSave.size(), 6u);
+  EXPECT_NEAR(environment.time(), 1.2, 1e-9);
+  EXPECT_EQ(environment.solverPid(), -1);  // it wrote t = 1.2 and stopped
+  EXPECT_NEAR(latestWrittenTime(caseDir), 1.2, 1e-9);
+  EXPECT_FALSE(fs::exists(caseDir / "commands" / "stop.txt"));
+
+  const std::vector<Sample> first = environment.step({0.4, 0.5});
+  ASSERT_EQ(first.size(), 5u);
+  EXPECT_NEAR(first.front().time, 1.3, 1e-9);
+  EXPECT_EQ(environment.solverStarts(), 2);
+
+  // Back to t = 1.2 with another environment object (as a resumed driver would).
+  environment.close();
+  OpenFoamEnvironment resumed(caseDir, options);
+  resumed.restoreState(1.2);
+  EXPECT_NEAR(resumed.time(), 1.2, 1e-9);
+  EXPECT_DOUBLE_EQ(resumed.agentY(), -0.2);
+  const std::vector<Sample> again = resumed.step({0.4, 0.5});
+  ASSERT_EQ(again.size(), first.size());
+  for (size_t k = 0; k < first.size(); ++k) {
+    EXPECT_EQ(again[k].time, first[k].time);
+    EXPECT_EQ(again[k].agentCd, first[k].agentCd) << "sample " << k;
+    EXPECT_EQ(again[k].p, first[k].p) << "sample " << k;
+  }
+  resumed.close();
+  EXPECT_EQ(parseCommandFile((caseDir / "commands" / "agent.txt").string()).size(), 3u);
+
+  // A time with no saved state is refused, naming it.
+  OpenFoamEnvironment wrong(caseDir, options);
+  try {
+    wrong.restoreState(0.6);
+    FAIL() << "restoreState(0.6) should have thrown";
+  } catch (const SolverError& error) {
+    EXPECT_NE(std::string(error.what()).find("no saved state at t = 0.6"), std::string::npos)
+        << error.what();
+  }
+}
+
 TEST(Coupling, SolverWaitingForACommandThatNeverComesTimesOut) {
   const fs::path caseDir = writeTestCase(coupledConfig(/*commandTimeout=*/2));
   OpenFoamEnvironment environment(caseDir);

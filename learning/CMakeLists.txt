@@ -10,6 +10,7 @@ add_library(perceptfoam_learning STATIC
   gru.cpp
   losses.cpp
   perception_net.cpp
+  ppo.cpp
   pretrain.cpp
   sensitivity.cpp
   state_dict.cpp

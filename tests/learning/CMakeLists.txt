@@ -6,6 +6,7 @@ set(PERCEPTFOAM_LEARNING_TESTS
   test_optim
   test_weights
   test_learning
+  test_ppo
 )
 foreach(name IN LISTS PERCEPTFOAM_LEARNING_TESTS)
   add_executable(learning_${name} ${name}.cpp)

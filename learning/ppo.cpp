@@ -1,0 +1,304 @@
+#include "learning/ppo.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+#include "learning/state_dict.h"
+#include "learning/window_batch.h"
+
+namespace learning {
+
+namespace {
+
+constexpr double kLogSqrt2Pi = 0.91893853320467274178;  // log sqrt(2 pi)
+
+// log of the standard normal upper tail Q(z) = P(Z > z), accurate far into the tail.
+double log_upper_tail(double z) { return std::log(0.5 * std::erfc(z / std::sqrt(2.0))); }
+
+}  // namespace
+
+// ---- ClippedNormal ----------------------------------------------------------------------------
+
+double ClippedNormal::log_prob(const Vec<float>& mean, double std, const Vec<float>& action,
+                               Vec<float>* d_mean) {
+  if (!(std > 0)) throw std::invalid_argument("ClippedNormal: std must be > 0");
+  double total = 0;
+  if (d_mean) d_mean->resize(mean.size());
+  for (Eigen::Index j = 0; j < mean.size(); ++j) {
+    const double mu = mean(j), a = action(j);
+    double lp, grad;
+    if (a >= 1.0) {
+      // P(u >= 1) = Q((1 - mu) / std); d log Q(z) / d mu = phi(z) / (std Q(z)).
+      const double z = (1.0 - mu) / std;
+      lp = log_upper_tail(z);
+      grad = std::exp(-0.5 * z * z - kLogSqrt2Pi - lp) / std;
+    } else if (a <= -1.0) {
+      // P(u <= -1) = Q((mu + 1) / std); d/d mu = -phi(z) / (std Q(z)).
+      const double z = (mu + 1.0) / std;
+      lp = log_upper_tail(z);
+      grad = -std::exp(-0.5 * z * z - kLogSqrt2Pi - lp) / std;
+    } else {
+      const double z = (a - mu) / std;
+      lp = -0.5 * z * z - std::log(std) - kLogSqrt2Pi;
+      grad = z / std;
+    }
+    total += lp;
+    if (d_mean) (*d_mean)(j) = static_cast<float>(grad);
+  }
+  return total;
+}
+
+Vec<float> ClippedNormal::sample(const Vec<float>& mean, double std, Rng& rng) {
+  Vec<float> out(mean.size());
+  for (Eigen::Index j = 0; j < mean.size(); ++j)
+    out(j) = static_cast<float>(std::clamp(mean(j) + std * rng.normal(), -1.0, 1.0));
+  return out;
+}
+
+double StdSchedule::at(int episode) const {
+  if (episodes <= 0 || episode >= episodes) return end;
+  const double f = std::max(0, episode) / static_cast<double>(episodes);
+  return exponential ? start * std::pow(end / start, f) : start + (end - start) * f;
+}
+
+// ---- Advantages ---------------------------------------------------------------------------------
+
+Advantages compute_gae(const std::vector<double>& rewards, const std::vector<double>& values,
+                       double bootstrap_value, double gamma, double lambda) {
+  if (rewards.size() != values.size())
+    throw std::invalid_argument("compute_gae: rewards and values differ in length");
+  const size_t n = rewards.size();
+  Advantages out;
+  out.advantages.assign(n, 0.0);
+  out.returns.assign(n, 0.0);
+  double next_advantage = 0, next_value = bootstrap_value;
+  for (size_t k = n; k-- > 0;) {
+    const double delta = rewards[k] + gamma * next_value - values[k];
+    next_advantage = delta + gamma * lambda * next_advantage;
+    out.advantages[k] = next_advantage;
+    out.returns[k] = next_advantage + values[k];
+    next_value = values[k];
+  }
+  return out;
+}
+
+std::vector<double> normalise(const std::vector<double>& x) {
+  if (x.empty()) return x;
+  const double mean = std::accumulate(x.begin(), x.end(), 0.0) / double(x.size());
+  double var = 0;
+  for (double v : x) var += (v - mean) * (v - mean);
+  const double sd = std::sqrt(var / double(x.size()));
+  std::vector<double> out(x.size());
+  for (size_t k = 0; k < x.size(); ++k) out[k] = (x[k] - mean) / (sd + 1e-8);
+  return out;
+}
+
+// ---- Losses -------------------------------------------------------------------------------------
+
+SurrogateLoss clipped_surrogate(const std::vector<double>& new_logp,
+                                const std::vector<double>& old_logp,
+                                const std::vector<double>& advantages, double clip) {
+  const size_t n = new_logp.size();
+  if (old_logp.size() != n || advantages.size() != n)
+    throw std::invalid_argument("clipped_surrogate: inputs differ in length");
+  SurrogateLoss out;
+  out.d_logp.assign(n, 0.0);
+  if (n == 0) return out;
+  for (size_t k = 0; k < n; ++k) {
+    const double log_ratio = new_logp[k] - old_logp[k];
+    const double ratio = std::exp(log_ratio);
+    const double a = advantages[k];
+    const double unclipped = -a * ratio;
+    const double clipped = -a * std::clamp(ratio, 1.0 - clip, 1.0 + clip);
+    out.loss += std::max(unclipped, clipped);
+    // The gradient flows only through the unclipped term, and only where it is the maximum
+    // (the clipped term is constant outside [1-e, 1+e] and equal to it inside).
+    if (unclipped >= clipped) out.d_logp[k] = -a * ratio / double(n);
+    if (std::abs(ratio - 1.0) > clip) out.clip_fraction += 1;
+    out.approx_kl += (ratio - 1.0) - log_ratio;
+  }
+  out.loss /= double(n);
+  out.clip_fraction /= double(n);
+  out.approx_kl /= double(n);
+  return out;
+}
+
+double value_loss(const std::vector<double>& values, const std::vector<double>& returns,
+                  std::vector<double>* d_values) {
+  const size_t n = values.size();
+  if (returns.size() != n) throw std::invalid_argument("value_loss: inputs differ in length");
+  double loss = 0;
+  if (d_values) d_values->assign(n, 0.0);
+  for (size_t k = 0; k < n; ++k) {
+    const double e = values[k] - returns[k];
+    loss += 0.5 * e * e;
+    if (d_values) (*d_values)[k] = e / double(n);
+  }
+  return n ? loss / double(n) : 0.0;
+}
+
+void finish_trajectory(std::vector<Transition>& trajectory, double bootstrap_value, double gamma,
+                       double lambda) {
+  std::vector<double> rewards, values;
+  for (const Transition& t : trajectory) rewards.push_back(t.reward), values.push_back(t.value);
+  const Advantages a = compute_gae(rewards, values, bootstrap_value, gamma, lambda);
+  for (size_t k = 0; k < trajectory.size(); ++k) {
+    trajectory[k].advantage = a.advantages[k];
+    trajectory[k].ret = a.returns[k];
+  }
+}
+
+// ---- PpoAgent -----------------------------------------------------------------------------------
+
+PpoAgent::PpoAgent(const PerceptionConfig& config, const Standardisation<float>& standardisation,
+                   const nlohmann::json* pretrained, const std::string& source,
+                   const PpoHyperParameters& hp, uint64_t seed)
+    : hp_(hp) {
+  PerceptionConfig layers = config;
+  layers.heads.clear();
+  // Different streams for the two networks: their random layers should not start identical.
+  policy_ = std::make_unique<PerceptionNet<float>>(layers, seed);
+  value_ = std::make_unique<PerceptionNet<float>>(layers, seed ^ 0x9E3779B97F4A7C15ULL);
+  policy_->add_head({kPolicyHead, {kActionSize}, Activation::kReLU}, seed + 1);
+  value_->add_head({kValueHead, {1}, Activation::kReLU}, seed + 2);
+  for (PerceptionNet<float>* net : {policy_.get(), value_.get()}) {
+    if (pretrained) {
+      LoadOptions options;
+      options.only = {"encoder", "gru"};
+      options.standardisation = false;
+      load_net_json(*pretrained, *net, source, options);
+    }
+    net->encoder.standardisation = standardisation;
+  }
+  policy_adam_ = std::make_unique<Adam<float>>(
+      std::vector<ParamGroup<float>>{{trainable(*policy_, kPolicyHead), hp_.policy_lr, 0.0}});
+  value_adam_ = std::make_unique<Adam<float>>(
+      std::vector<ParamGroup<float>>{{trainable(*value_, kValueHead), hp_.value_lr, 0.0}});
+}
+
+NamedParameters<float> PpoAgent::trainable(PerceptionNet<float>& net, const char* head) {
+  NamedParameters<float> params;
+  if (hp_.train_perception) params = net.perception_parameters();
+  for (auto& p : net.head_parameters(head)) params.push_back(p);
+  return params;
+}
+
+Vec<float> PpoAgent::policy_mean(const Mat<float>& window) const {
+  const WindowBatch<float> batch = stack_windows<float>({window});
+  return policy_->head_infer(kPolicyHead, policy_->hidden_infer(batch)).col(0);
+}
+
+double PpoAgent::value(const Mat<float>& window) const {
+  const WindowBatch<float> batch = stack_windows<float>({window});
+  return value_->head_infer(kValueHead, value_->hidden_infer(batch))(0, 0);
+}
+
+ActionChoice PpoAgent::act(const Mat<float>& window, double std, Rng& rng) const {
+  ActionChoice out;
+  out.mean = policy_mean(window);
+  out.action = ClippedNormal::sample(out.mean, std, rng);
+  out.log_prob = ClippedNormal::log_prob(out.mean, std, out.action);
+  out.value = value(window);
+  return out;
+}
+
+UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std, Rng& rng) {
+  UpdateStats stats;
+  const int n = static_cast<int>(rollout.size());
+  if (n == 0) return stats;
+  std::vector<double> advantages(rollout.size());
+  for (size_t k = 0; k < rollout.size(); ++k) advantages[k] = rollout[k].advantage;
+  if (hp_.normalise_advantages && n > 1) advantages = normalise(advantages);
+  const int minibatch = hp_.minibatch > 0 ? std::min(hp_.minibatch, n) : n;
+  const double inf = std::numeric_limits<double>::infinity();
+  const double max_norm = hp_.max_grad_norm > 0 ? hp_.max_grad_norm : inf;
+
+  std::vector<int> order(rollout.size());
+  for (int epoch = 0; epoch < hp_.epochs; ++epoch) {
+    std::iota(order.begin(), order.end(), 0);
+    for (int k = n - 1; k > 0; --k)  // Fisher-Yates with the module's own generator
+      std::swap(order[size_t(k)], order[size_t(rng.below(uint64_t(k) + 1))]);
+    for (int first = 0; first + minibatch <= n; first += minibatch) {
+      std::vector<Mat<float>> windows;
+      std::vector<double> old_logp, adv, returns;
+      for (int i = first; i < first + minibatch; ++i) {
+        const Transition& t = rollout[size_t(order[size_t(i)])];
+        windows.push_back(t.window);
+        old_logp.push_back(t.log_prob);
+        adv.push_back(advantages[size_t(order[size_t(i)])]);
+        returns.push_back(t.ret);
+      }
+      const WindowBatch<float> batch = stack_windows(windows);
+      const int B = batch.batch;
+
+      // Policy: clipped surrogate on the log-probability of the executed actions.
+      policy_adam_->zero_grad();
+      const Mat<float> h =
+          hp_.train_perception ? policy_->hidden(batch) : policy_->hidden_infer(batch);
+      const Mat<float> mean = policy_->head(kPolicyHead, h);
+      std::vector<double> new_logp(static_cast<size_t>(B));
+      std::vector<Vec<float>> d_mean(static_cast<size_t>(B));
+      for (int b = 0; b < B; ++b) {
+        const Transition& t = rollout[size_t(order[size_t(first + b)])];
+        new_logp[size_t(b)] =
+            ClippedNormal::log_prob(mean.col(b), std, t.action, &d_mean[size_t(b)]);
+      }
+      const SurrogateLoss surrogate = clipped_surrogate(new_logp, old_logp, adv, hp_.clip);
+      Mat<float> d_mean_batch(mean.rows(), B);
+      for (int b = 0; b < B; ++b)
+        d_mean_batch.col(b) = d_mean[size_t(b)] * static_cast<float>(surrogate.d_logp[size_t(b)]);
+      const Mat<float> dh = policy_->head_backward(kPolicyHead, d_mean_batch);
+      if (hp_.train_perception) policy_->hidden_backward(dh);
+      stats.policy_grad_norm += clip_grad_norm(policy_adam_->parameters(), max_norm);
+      policy_adam_->step();
+      policy_->clear_cache();
+
+      // Value: regression on the GAE returns.
+      value_adam_->zero_grad();
+      const Mat<float> hv =
+          hp_.train_perception ? value_->hidden(batch) : value_->hidden_infer(batch);
+      const Mat<float> v = value_->head(kValueHead, hv);
+      std::vector<double> values(static_cast<size_t>(B)), d_values;
+      for (int b = 0; b < B; ++b) values[size_t(b)] = v(0, b);
+      const double vloss = value_loss(values, returns, &d_values);
+      Mat<float> dv(1, B);
+      for (int b = 0; b < B; ++b) dv(0, b) = static_cast<float>(d_values[size_t(b)]);
+      const Mat<float> dhv = value_->head_backward(kValueHead, dv);
+      if (hp_.train_perception) value_->hidden_backward(dhv);
+      stats.value_grad_norm += clip_grad_norm(value_adam_->parameters(), max_norm);
+      value_adam_->step();
+      value_->clear_cache();
+
+      stats.policy_loss += surrogate.loss;
+      stats.value_loss += vloss;
+      stats.approx_kl += surrogate.approx_kl;
+      stats.clip_fraction += surrogate.clip_fraction;
+      ++stats.gradient_steps;
+    }
+  }
+  if (stats.gradient_steps > 0) {
+    const double s = stats.gradient_steps;
+    stats.policy_loss /= s, stats.value_loss /= s, stats.approx_kl /= s;
+    stats.clip_fraction /= s, stats.policy_grad_norm /= s, stats.value_grad_norm /= s;
+  }
+  return stats;
+}
+
+nlohmann::json PpoAgent::state_to_json() {
+  return {{"policy", net_to_json(*policy_)},
+          {"value", net_to_json(*value_)},
+          {"policy_adam", policy_adam_->state_to_json()},
+          {"value_adam", value_adam_->state_to_json()}};
+}
+
+void PpoAgent::state_from_json(const nlohmann::json& j, const std::string& source) {
+  load_net_json(j.at("policy"), *policy_, source + " (policy)");
+  load_net_json(j.at("value"), *value_, source + " (value)");
+  policy_adam_->state_from_json(j.at("policy_adam"));
+  value_adam_->state_from_json(j.at("value_adam"));
+}
+
+}  // namespace learning

@@ -14,6 +14,7 @@ add_library(driver_core STATIC
   move_command.cpp
   numbers.cpp
   signal_stats.cpp
+  synthetic_environment.cpp
 )
 target_include_directories(driver_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(driver_core SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
@@ -37,8 +38,9 @@ add_library(driver_openfoam STATIC
 target_link_libraries(driver_openfoam PUBLIC driver_core)
 perceptfoam_warnings(driver_openfoam)
 
-add_executable(driver main.cpp fluid_commands.cpp learning_commands.cpp validate_commands.cpp)
-target_link_libraries(driver PRIVATE driver_openfoam driver_learning)
+add_executable(driver main.cpp fluid_commands.cpp learning_commands.cpp validate_commands.cpp
+                      rl_commands.cpp)
+target_link_libraries(driver PRIVATE driver_rl)
 perceptfoam_warnings(driver)
 
 # The learning stages (pretrain, perceive): where data sets meet the learning module.
@@ -49,3 +51,9 @@ add_library(driver_learning STATIC
 )
 target_link_libraries(driver_learning PUBLIC driver_core perceptfoam_learning)
 perceptfoam_warnings(driver_learning)
+
+# Reinforcement learning (driver rl): the one place where the fluid environment and the learning
+# module meet at run time, through the FluidEnvironment interface.
+add_library(driver_rl STATIC rl.cpp)
+target_link_libraries(driver_rl PUBLIC driver_openfoam driver_learning)
+perceptfoam_warnings(driver_rl)

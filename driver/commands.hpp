@@ -18,5 +18,6 @@ void addDataSetCommand(CLI::App& app, const CommandLine& commandLine);
 void addValidateCommand(CLI::App& app, const CommandLine& commandLine);
 void addPretrainCommand(CLI::App& app, const CommandLine& commandLine);
 void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine);
+void addRlCommand(CLI::App& app, const CommandLine& commandLine);
 
 }  // namespace perceptfoam

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   perceptfoam::addValidateCommand(app, commandLine);
   perceptfoam::addPretrainCommand(app, commandLine);
   perceptfoam::addPerceiveCommand(app, commandLine);
+  perceptfoam::addRlCommand(app, commandLine);
 
   try {
     app.parse(argc, argv);  // runs the chosen subcommand's callback

@@ -188,7 +188,7 @@ NamedParameters<float> PpoAgent::trainable(PerceptionNet<float>& net, const char
 
 Vec<float> PpoAgent::policy_mean(const Mat<float>& window) const {
   const WindowBatch<float> batch = stack_windows<float>({window});
-  return policy_->head_infer(kPolicyHead, policy_->hidden_infer(batch)).col(0);
+  return policy_->head_infer(kPolicyHead, policy_->hidden_infer(batch)).col(0).array().tanh();
 }
 
 double PpoAgent::value(const Mat<float>& window) const {
@@ -238,7 +238,7 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
       policy_adam_->zero_grad();
       const Mat<float> h =
           hp_.train_perception ? policy_->hidden(batch) : policy_->hidden_infer(batch);
-      const Mat<float> mean = policy_->head(kPolicyHead, h);
+      const Mat<float> mean = policy_->head(kPolicyHead, h).array().tanh().matrix();
       std::vector<double> new_logp(static_cast<size_t>(B));
       std::vector<Vec<float>> d_mean(static_cast<size_t>(B));
       for (int b = 0; b < B; ++b) {
@@ -250,7 +250,9 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
       Mat<float> d_mean_batch(mean.rows(), B);
       for (int b = 0; b < B; ++b)
         d_mean_batch.col(b) = d_mean[size_t(b)] * static_cast<float>(surrogate.d_logp[size_t(b)]);
-      const Mat<float> dh = policy_->head_backward(kPolicyHead, d_mean_batch);
+      // Through the tanh that keeps the mean inside the action range.
+      const Mat<float> d_head = (d_mean_batch.array() * (1.0f - mean.array().square())).matrix();
+      const Mat<float> dh = policy_->head_backward(kPolicyHead, d_head);
       if (hp_.train_perception) policy_->hidden_backward(dh);
       stats.policy_grad_norm += clip_grad_norm(policy_adam_->parameters(), max_norm);
       policy_adam_->step();

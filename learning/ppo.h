@@ -3,14 +3,15 @@
 // the value loss and the minibatch update. Nothing here knows about OpenFOAM: a state is a window
 // of raw pressure frames (taps, w), an action a point of [-1, 1]^2, a reward a number.
 //
-//   policy network = perception layers (encoder + GRU) + one Linear "policy" head -> mean (2)
+//   policy network = perception layers (encoder + GRU) + one Linear "policy" head, tanh -> mean (2)
 //   value network  = its own perception layers         + one Linear "value"  head -> V (1)
 //
 // The action is drawn from a normal distribution with the mean from the policy network and a
 // standard deviation that follows a schedule over the episodes (not learned), then clipped into
 // [-1, 1]. The log-probability is that of the clipped ("censored") normal: an action on a bound
-// carries the probability mass of the whole tail beyond it, so a policy whose mean drifts out of
-// range still gets a gradient that pulls it back.
+// carries the probability mass of the whole tail beyond it. The mean itself is kept inside the
+// range by a tanh: a mean far beyond a bound would clip every draw to the bound, and the policy
+// would stop learning (every action alike, no advantage, no gradient).
 //
 // Episodes are consecutive stretches of one continuing simulation, so the end of an episode is a
 // time limit, not a terminal state: GAE bootstraps from the value of the state after the last

@@ -27,3 +27,9 @@ add_executable(validation_unit_tests signal_stats_test.cpp validation_table_test
 target_link_libraries(validation_unit_tests PRIVATE driver_openfoam GTest::gtest_main)
 perceptfoam_warnings(validation_unit_tests)
 gtest_discover_tests(validation_unit_tests PROPERTIES LABELS driver)
+
+# driver rl on the synthetic environment (no solver): action mapping, PPO learning, resume.
+add_executable(driver_rl_tests rl_test.cpp)
+target_link_libraries(driver_rl_tests PRIVATE driver_rl GTest::gtest_main)
+perceptfoam_warnings(driver_rl_tests)
+gtest_discover_tests(driver_rl_tests PROPERTIES LABELS driver TIMEOUT 600)

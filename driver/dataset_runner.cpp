@@ -26,9 +26,12 @@ DataSetPlan dataSetPlan(const std::string& preset) {
     plan.trainLength = 5000;
     plan.testLength = 500;
   } else if (preset == "tiny") {  // CI: a few time units of each set
-    plan.trainLength = 2;
-    plan.testLength = 1;
+    plan.trainLength = 10;        // 100 samples: room for a few pretraining windows of 10
+    plan.testLength = 5;
     plan.transient = 1;
+    plan.pause = 1.5;  // test2 (seed 3) then holds twice, once whole between two moves
+    // The kick (t 0-6) would outlast the 1-unit transient and move test4's "fixed" obstacle.
+    plan.startupKick = false;
   } else {
     throw ConfigError("dataset: unknown --preset '" + preset + "' (allowed: reduced, paper, tiny)");
   }
@@ -42,7 +45,8 @@ std::vector<DataSetSpec> dataSetSpecs(const DataSetPlan& plan,
     nlohmann::json config = {{"preset", plan.mesh},
                              {"endTime", plan.transient + length},
                              {"writeInterval", std::min(10.0, plan.transient + length)},
-                             {"obstacle", {{"mode", mode}, {"seed", seed}}}};
+                             {"obstacle", {{"mode", mode}, {"seed", seed}, {"pause", plan.pause}}},
+                             {"startupKick", {{"enabled", plan.startupKick}}}};
     return DataSetSpec{name, parseCaseConfig(config, "dataset " + name), plan.transient};
   };
   const std::vector<DataSetSpec> all = {

@@ -32,10 +32,14 @@ struct DataSetPlan {
   double trainLength = 1000;       // simulated units kept, after the transient
   double testLength = 100;
   double transient = 50;
+  double pause = 5;         // test2 (intermittent): hold after each move
+  bool startupKick = true;  // test4 (fixed): the obstacle's startup bump (t 0-6, in the transient)
 };
 
 // The plan of a named preset: reduced = 1,000-unit training set and 100-unit test sets (hours
-// on this machine); paper = 5,000 and 500 units (the paper's lengths).
+// on this machine); paper = 5,000 and 500 units (the paper's lengths); tiny = 10 and 5 units
+// after a 1-unit transient, test2 pausing 1.5 units, test4 without the startup kick (CI: 35
+// simulated units, minutes on 2 cores; tests/solver/dataset_e2e_test.cpp).
 DataSetPlan dataSetPlan(const std::string& preset);
 
 // The five sets of a plan, or the named ones ("all" = every set).

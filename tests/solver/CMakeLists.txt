@@ -28,3 +28,16 @@ perceptfoam_warnings(validation_solver_tests)
 add_dependencies(validation_solver_tests perceptFoam)
 gtest_discover_tests(validation_solver_tests PROPERTIES LABELS solver TIMEOUT 600
                      DISCOVERY_TIMEOUT 60)
+
+# The data pipeline on the real solver: `driver dataset --preset tiny` (five short sets, 2 jobs),
+# then `driver pretrain` and `driver perceive` on its files. One ctest test for the whole binary,
+# so the data sets (the minutes) are made once and shared by its gtest cases.
+add_executable(dataset_e2e_tests dataset_e2e_test.cpp)
+target_link_libraries(dataset_e2e_tests PRIVATE driver_openfoam driver_learning GTest::gtest_main)
+target_compile_definitions(dataset_e2e_tests PRIVATE
+  PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/solver-tests"
+  PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")
+perceptfoam_warnings(dataset_e2e_tests)
+add_dependencies(dataset_e2e_tests perceptFoam driver)
+add_test(NAME solver.dataset_e2e COMMAND dataset_e2e_tests)
+set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 900)

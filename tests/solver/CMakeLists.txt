@@ -41,3 +41,14 @@ perceptfoam_warnings(dataset_e2e_tests)
 add_dependencies(dataset_e2e_tests perceptFoam driver)
 add_test(NAME solver.dataset_e2e COMMAND dataset_e2e_tests)
 set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 900)
+
+# driver rl --preset tiny on the real solver: a solver crash redone, a killed driver resumed,
+# both equal to the undisturbed run (a few minutes).
+add_executable(rl_solver_tests rl_solver_test.cpp)
+target_link_libraries(rl_solver_tests PRIVATE driver_learning GTest::gtest_main)
+target_compile_definitions(rl_solver_tests PRIVATE
+  PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/solver-tests"
+  PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")
+perceptfoam_warnings(rl_solver_tests)
+add_dependencies(rl_solver_tests perceptFoam driver)
+gtest_discover_tests(rl_solver_tests PROPERTIES LABELS solver TIMEOUT 1500 DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,126 @@
+// `driver rl --preset tiny` on the real solver: two episodes of two 1-unit moves after 2 units of
+// developed flow. One run goes through undisturbed; a second, with the same seed, has its solver
+// killed in the first episode (the driver must redo the episode from the saved state, and say
+// so) and is itself killed (SIGKILL) in the second episode, then resumed with --resume. The two
+// learning curves must be identical: every episode starts from a saved solver state, so a redo
+// or a resume continues from the very same files.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <thread>
+
+#include "driver/manifest.hpp"
+#include "driver/process.hpp"
+#include "driver/training_common.hpp"
+#include "solver_test_support.hpp"
+
+namespace perceptfoam {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+ChildProcess startRl(const fs::path& out, const std::string& extra) {
+  return ChildProcess::start(
+      {"/bin/sh", "-c",
+       std::string("exec '") + PERCEPTFOAM_DRIVER_EXECUTABLE +
+           "' rl --preset tiny --encoder baseline --no-plot --out '" + out.string() + "' " + extra},
+      out.parent_path().string(), {}, (out.string() + ".log"));
+}
+
+// The overPimpleDyMFoam process running in `caseDir`, if any.
+std::optional<int> solverIn(const fs::path& caseDir) {
+  for (const fs::directory_entry& entry : fs::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream comm(entry.path() / "comm");
+    std::string command;
+    std::getline(comm, command);
+    if (command.rfind("overPimpleDyMFo", 0) != 0) continue;
+    std::error_code error;
+    const fs::path cwd = fs::read_symlink(entry.path() / "cwd", error);
+    if (!error && fs::equivalent(cwd, caseDir, error)) return std::stoi(name);
+  }
+  return std::nullopt;
+}
+
+size_t lines(const fs::path& file) { return readJsonLines(file.string()).size(); }
+
+template <typename Predicate>
+void waitUntil(Predicate done, double seconds, const std::string& what) {
+  const auto start = Clock::now();
+  while (!done()) {
+    ASSERT_LT(std::chrono::duration<double>(Clock::now() - start).count(), seconds)
+        << "timed out waiting for " << what;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+}
+
+TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
+  const fs::path dir = testing::testCaseDir();
+  fs::create_directories(dir);
+  const fs::path whole = dir / "whole", part = dir / "part";
+
+  ChildProcess reference = startRl(whole, "");
+  const ProcessStatus done = *reference.waitFor(900);
+  ASSERT_TRUE(done.succeeded()) << tailOfFile(whole.string() + ".log", 30);
+  const fs::path run = "baseline-seed0";
+  ASSERT_EQ(lines(whole / run / "log.jsonl"), 2u);
+  const json manifest = readJsonFile((whole / run / "manifest.json").string());
+  EXPECT_EQ(manifest.at("encoder"), "baseline");
+  EXPECT_TRUE(manifest.contains("git"));
+  EXPECT_TRUE(fs::exists(whole / run / "checkpoint.json"));
+  EXPECT_TRUE(fs::exists(whole / run / "policy.json"));
+  for (const json& line : readJsonLines((whole / run / "log.jsonl").string())) {
+    const double cd = line.at("mean_cd").get<double>();
+    EXPECT_GT(cd, 0.05) << line.dump();  // the agent in the obstacle's wake at Re 100
+    EXPECT_LT(cd, 2.0) << line.dump();
+    EXPECT_EQ(line.at("actions").size(), 2u);
+    for (const json& a : line.at("actions"))  // every move crosses the centreline
+      EXPECT_LE(a.at("y_from").get<double>() * a.at("y_target").get<double>(), 0.0);
+  }
+
+  // The same run, disturbed. It reuses the developed state (made once per output folder).
+  fs::create_directories(part);
+  fs::copy(whole / "developed", part / "developed", fs::copy_options::recursive);
+  ChildProcess disturbed = startRl(part, "");
+  const fs::path env0 = part / run / "env0";
+  waitUntil([&] { return solverIn(env0).has_value(); }, 300, "the first episode's solver");
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  if (const std::optional<int> pid = solverIn(env0)) ::kill(*pid, SIGKILL);
+  waitUntil([&] { return lines(part / run / "log.jsonl") == 1; }, 600, "episode 1");
+  waitUntil([&] { return solverIn(env0).has_value(); }, 300, "the second episode's solver");
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  disturbed.signalGroup(SIGKILL);
+  EXPECT_FALSE(disturbed.waitFor(30)->succeeded());
+  // PR_SET_PDEATHSIG: the killed driver's solver goes with it.
+  waitUntil([&] { return !solverIn(env0).has_value(); }, 30, "the orphaned solver to end");
+  EXPECT_EQ(lines(part / run / "log.jsonl"), 1u);
+
+  ChildProcess resumed = startRl(part, "--resume");
+  ASSERT_TRUE(resumed.waitFor(900)->succeeded()) << tailOfFile(part.string() + ".log", 30);
+  const std::vector<json> events = readJsonLines((part / run / "events.jsonl").string());
+  ASSERT_GE(events.size(), 1u);
+  EXPECT_EQ(events.front().at("event"), "episode_redone");
+  EXPECT_EQ(events.front().at("episode"), 1);
+
+  const std::vector<json> a = readJsonLines((whole / run / "log.jsonl").string());
+  const std::vector<json> b = readJsonLines((part / run / "log.jsonl").string());
+  ASSERT_EQ(b.size(), a.size());
+  for (size_t k = 0; k < a.size(); ++k) {
+    EXPECT_EQ(a[k].at("mean_cd"), b[k].at("mean_cd")) << "episode " << k + 1;
+    EXPECT_EQ(a[k].at("rewards"), b[k].at("rewards")) << "episode " << k + 1;
+    EXPECT_EQ(a[k].at("actions"), b[k].at("actions")) << "episode " << k + 1;
+    EXPECT_EQ(a[k].at("policy_loss"), b[k].at("policy_loss")) << "episode " << k + 1;
+  }
+  EXPECT_EQ(readJsonFile((whole / run / "policy.json").string()),
+            readJsonFile((part / run / "policy.json").string()));
+}
+
+}  // namespace
+}  // namespace perceptfoam

@@ -92,6 +92,11 @@ const std::vector<TrainingField>& rlFields() {
        {0, 100},
        {},
        "redos of an episode whose solver failed, before the run stops"},
+      {"snapshotEpisodes",
+       FieldKind::IntList,
+       {1, 100000},
+       {},
+       "episodes whose final flow is kept for figures (empty: the first and the last)"},
       {"seed", FieldKind::Seed, {}, {}, "first seed (a run's seed sets initialisation and draws)"},
   };
   return fields;
@@ -125,6 +130,7 @@ json RlConfig::toJson() const {
           {"normaliseAdvantages", normaliseAdvantages},
           {"trainPerception", trainPerception},
           {"maxRetries", maxRetries},
+          {"snapshotEpisodes", snapshotEpisodes},
           {"seed", seed}};
 }
 
@@ -184,6 +190,7 @@ RlConfig parseRlConfig(const json& j, const std::string& source, RlConfig c) {
   r.boolean("normaliseAdvantages", c.normaliseAdvantages);
   r.boolean("trainPerception", c.trainPerception);
   r.integer("maxRetries", c.maxRetries);
+  r.intList("snapshotEpisodes", c.snapshotEpisodes);
   r.seed("seed", c.seed);
   if (c.bounds.velMin > c.bounds.velMax)
     r.fail("field 'velMin' = " + formatNumber(c.bounds.velMin) +
@@ -458,6 +465,8 @@ class RlRun {
         meanCd_.push_back(r.meanCd);
       }
       done_ = first + count;
+      for (int i = 0; i < count; ++i)
+        if (isSnapshotEpisode(first + i + 1)) saveSnapshot(i, first + i + 1, states[size_t(i)]);
       // Checkpoint first, then the logs: a resume rewrites the logs of the checkpointed round.
       writeCheckpoint(checkpoint, previous, states, logLines, trajectoryLines);
       for (const json& line : logLines) appendJsonLine((dir_ / "log.jsonl").string(), line);
@@ -486,6 +495,39 @@ class RlRun {
 
  private:
   fs::path envDir(int i) const { return dir_ / ("env" + std::to_string(i)); }
+
+  bool isSnapshotEpisode(int episode) const {
+    if (c_.snapshotEpisodes.empty()) return episode == 1 || episode == c_.episodes;
+    return std::find(c_.snapshotEpisodes.begin(), c_.snapshotEpisodes.end(), episode) !=
+           c_.snapshotEpisodes.end();
+  }
+
+  // Keeps the flow at the end of an episode for the figures (vorticity, surface pressure): a
+  // standalone case of the environment's system, constant and saved time folder, and the last
+  // window of tap pressures. Taken right after the save, before the next one deletes it.
+  void saveSnapshot(int envIndex, int episode, const EnvState& s) {
+    const fs::path to = dir_ / "snapshots" /
+                        ("episode" + std::to_string(episode) +
+                         (o_.envs > 1 ? "-env" + std::to_string(envIndex) : std::string()));
+    fs::remove_all(to);
+    fs::create_directories(to);
+    if (o_.environment == "openfoam") {
+      for (const fs::directory_entry& entry : fs::directory_iterator(envDir(envIndex))) {
+        const std::string name = entry.path().filename().string();
+        const std::optional<double> t = parseDouble(name);
+        const bool savedTime = t && std::abs(*t - s.time) < 1e-6;
+        if (savedTime || name == "system" || name == "constant" || name == "caseEnvironment" ||
+            name == "case.foam")
+          fs::copy(entry.path(), to / name, fs::copy_options::recursive);
+      }
+    }
+    writeJsonAtomically((to / "taps.json").string(), {{"episode", episode},
+                                                      {"env", envIndex},
+                                                      {"time", s.time},
+                                                      {"agent_y", s.agentY},
+                                                      {"sample_interval", 0.1},
+                                                      {"frames", s.frames.frames}});
+  }
 
   // One episode of every environment of the round, side by side; an environment whose solver
   // fails is returned to the round's start and its episode redone (up to maxRetries times).

@@ -16,6 +16,8 @@
 //   trajectory.jsonl  per episode: time, agent y and Cd of every sample
 //   checkpoint.json   (+ checkpoint.prev.json) networks, optimisers, generators, env states
 //   policy.json, value.json  final networks (PyTorch-compatible state dicts)
+//   snapshots/episode<k>[-env<i>]/  the flow at the end of episode k (a standalone case: system,
+//                     constant, the time folder) and taps.json, the last window of tap pressures
 //   manifest.json     config, seed, versions, git revision
 //   env<i>/           the case folder of environment i
 // and OUT/ itself summary.json and rl.png (learning curves), trajectories.png (tools/plot_rl.py).
@@ -64,6 +66,8 @@ struct RlConfig {
   bool normaliseAdvantages = true;
   bool trainPerception = true;
   int maxRetries = 2;  // redos of an episode whose solver failed, before giving up
+  // Episodes whose final flow is kept in RUN/snapshots/ for figures (empty: the first and last).
+  std::vector<int> snapshotEpisodes;
   std::uint64_t seed = 0;
 
   nlohmann::json toJson() const;

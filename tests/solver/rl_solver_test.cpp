@@ -85,6 +85,16 @@ TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
       EXPECT_LE(a.at("y_from").get<double>() * a.at("y_target").get<double>(), 0.0);
   }
 
+  // The flow at the end of the first and the last episode is kept for the figures.
+  for (const char* episode : {"episode1", "episode2"}) {
+    const fs::path snapshot = whole / run / "snapshots" / episode;
+    const json taps = readJsonFile((snapshot / "taps.json").string());
+    EXPECT_EQ(taps.at("frames").size(), 10u);  // the tiny preset's window
+    const std::string time = std::string(episode) == "episode1" ? "4" : "6";
+    EXPECT_TRUE(fs::exists(snapshot / time / "U")) << snapshot;
+    EXPECT_TRUE(fs::exists(snapshot / "constant" / "polyMesh" / "owner")) << snapshot;
+  }
+
   // The same run, disturbed. It reuses the developed state (made once per output folder).
   fs::create_directories(part);
   fs::copy(whole / "developed", part / "developed", fs::copy_options::recursive);

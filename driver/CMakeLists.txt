@@ -48,6 +48,7 @@ add_library(driver_learning STATIC
   training_common.cpp
   pretrain.cpp
   perceive.cpp
+  sensitivity.cpp
 )
 target_link_libraries(driver_learning PUBLIC driver_core perceptfoam_learning)
 perceptfoam_warnings(driver_learning)

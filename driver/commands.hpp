@@ -19,5 +19,6 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine);
 void addPretrainCommand(CLI::App& app, const CommandLine& commandLine);
 void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine);
 void addRlCommand(CLI::App& app, const CommandLine& commandLine);
+void addSensitivityCommand(CLI::App& app, const CommandLine& commandLine);
 
 }  // namespace perceptfoam

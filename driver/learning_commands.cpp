@@ -5,6 +5,7 @@
 #include "driver/commands.hpp"
 #include "driver/perceive.hpp"
 #include "driver/pretrain.hpp"
+#include "driver/sensitivity.hpp"
 
 namespace perceptfoam {
 
@@ -80,6 +81,35 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
     options->run.commandLine = commandLine;
     options->run.plot = !options->noPlot;
     runPerceive(options->run);
+  });
+}
+
+void addSensitivityCommand(CLI::App& app, const CommandLine& commandLine) {
+  struct Options {
+    SensitivityOptions run;
+    std::vector<std::string> models;
+    bool noPlot = false;
+  };
+  auto options = std::make_shared<Options>();
+  CLI::App* command = app.add_subcommand(
+      "sensitivity", "Sensitivity of h_t to each pressure tap (SPEC 7): CSV, JSON, heat-map PNG");
+  command
+      ->add_option("--model", options->models,
+                   "LABEL=FILE (weights of pretrain/perceive/rl) or LABEL=random:SEED")
+      ->expected(1, -1)
+      ->required();
+  command->add_option("--data", options->run.data, "Data set (e.g. DIR/test1.h5)")->required();
+  command->add_option("--out", options->run.out, "Output folder")->required();
+  command->add_option("--window", options->run.window, "Frames per window (default 100)");
+  command->add_option("--windows", options->run.windows,
+                      "Windows, evenly spaced over the set (default 200)");
+  command->add_flag("--no-plot", options->noPlot, "Do not make sensitivity.png");
+  command->callback([options, commandLine]() {
+    for (const std::string& m : options->models)
+      options->run.models.push_back(parseSensitivityModel(m));
+    options->run.commandLine = commandLine;
+    options->run.plot = !options->noPlot;
+    runSensitivity(options->run);
   });
 }
 

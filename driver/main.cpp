@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   perceptfoam::addPretrainCommand(app, commandLine);
   perceptfoam::addPerceiveCommand(app, commandLine);
   perceptfoam::addRlCommand(app, commandLine);
+  perceptfoam::addSensitivityCommand(app, commandLine);
 
   try {
     app.parse(argc, argv);  // runs the chosen subcommand's callback

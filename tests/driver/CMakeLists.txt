@@ -15,7 +15,7 @@ perceptfoam_warnings(driver_unit_tests)
 gtest_discover_tests(driver_unit_tests PROPERTIES LABELS driver)
 
 # The learning stages (pretrain, perceive) on small synthetic data sets: a few seconds.
-add_executable(driver_learning_tests learning_stages_test.cpp)
+add_executable(driver_learning_tests learning_stages_test.cpp sensitivity_test.cpp)
 target_link_libraries(driver_learning_tests PRIVATE driver_learning GTest::gtest_main)
 target_compile_definitions(driver_learning_tests PRIVATE PERCEPTFOAM_TEST_PYTHON="/usr/bin/python3")
 perceptfoam_warnings(driver_learning_tests)

@@ -6,7 +6,9 @@
 OUT/rl.png: mean agent Cd per episode, mean +- one standard deviation over the seeds of each
 encoder (the paper's RL figure), with the random-motion reference (mean over all its episodes)
 as a horizontal line. OUT/trajectories.png: the agent's y and Cd against time in the first and
-the last episode of the first seed of each learning encoder.
+the last episode of the first seed of each learning encoder. OUT/snapshots.png: vorticity and
+the agent's surface pressure at the end of the first and the last kept snapshot of the same runs
+(RUN/snapshots/, tools/plot_flow.py; OpenFOAM runs only).
 Uses Debian's python3-matplotlib and numpy (hence /usr/bin/python3).
 """
 import collections
@@ -19,6 +21,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import plot_flow  # noqa: E402
 
 COLOURS = {"pretrained": "tab:red", "baseline": "tab:blue", "random": "tab:gray"}
 
@@ -91,6 +96,41 @@ def main():
         axes[1][column].set_xlabel("time since the episode start")
     fig.tight_layout()
     fig.savefig(os.path.join(out, "trajectories.png"), dpi=130)
+    plt.close(fig)
+    plot_snapshots(out, learners)
+
+
+def plot_snapshots(out, learners):
+    """Vorticity + surface pressure early and late in training (first and last snapshot)."""
+    panels = []  # (encoder, seed, snapshot dir, taps)
+    for encoder, (seed, folder, _) in learners:
+        root = os.path.join(out, folder, "snapshots")
+        if not os.path.isdir(root):
+            continue
+        kept = []
+        for name in os.listdir(root):
+            taps_file = os.path.join(root, name, "taps.json")
+            if os.path.exists(taps_file) and os.path.isdir(os.path.join(root, name, "constant")):
+                with open(taps_file) as f:
+                    kept.append((json.load(f)["episode"], os.path.join(root, name)))
+        kept.sort()
+        for episode, path in (kept[:1] + kept[-1:] if len(kept) > 1 else kept):
+            panels.append((encoder, seed, episode, path))
+    if not panels:
+        return
+    fig, axes = plt.subplots(len(panels), 2, figsize=(13, 3.6 * len(panels)), squeeze=False,
+                             gridspec_kw={"width_ratios": [2.6, 1]})
+    for row, (encoder, seed, episode, path) in enumerate(panels):
+        with open(os.path.join(path, "taps.json")) as f:
+            time = json.load(f)["time"]
+        cs, _ = plot_flow.draw_vorticity(axes[row][0], path, time)
+        axes[row][0].set_title(f"{encoder}, seed {seed}: end of episode {episode}, t = {time:g}",
+                               fontsize=10)
+        fig.colorbar(cs, ax=axes[row][0], label="$\\omega_z$ D / U", shrink=0.85,
+                     ticks=[-5, 0, 5])
+        plot_flow.draw_taps(axes[row][1], os.path.join(path, "taps.json"))
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "snapshots.png"), dpi=110)
     plt.close(fig)
 
 

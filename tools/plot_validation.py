@@ -25,6 +25,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from foam_io import empty_patch, read_faces, read_labels, read_points  # noqa: E402
+
 REFERENCE_ST = {"cylinder80": 0.153, "cylinder100": 0.167, "cylinder150": 0.183}
 
 
@@ -97,66 +100,6 @@ def plot_convergence(cases, data_files, out):
     axes[0].set_title("Mesh convergence: two fixed cylinders 6 D apart, Re 100", fontsize=10)
     fig.savefig(out, dpi=120)
     plt.close(fig)
-
-
-# --- OpenFOAM mesh files (binary or ascii, as written by blockMesh / mergeMeshes) ------------
-
-def _body(path):
-    raw = open(path, "rb").read()
-    header_end = raw.index(b"}", raw.index(b"FoamFile")) + 1
-    header = raw[:header_end].decode("latin-1")
-    binary = re.search(r"format\s+binary", header) is not None
-    body = raw[header_end:]
-    body = re.sub(rb"//[^\n]*", b"", body) if not binary else body
-    return binary, body
-
-
-def _list(body, pos, binary, dtype, width):
-    """Reads one list 'N ( ... )' starting at pos; returns (array, position after it)."""
-    m = re.compile(rb"\s*(?:/\*.*?\*/\s*|//[^\n]*\s*)*(\d+)\s*\(", re.S).match(body, pos)
-    n = int(m.group(1))
-    start = m.end()
-    if binary:
-        size = np.dtype(dtype).itemsize * n * width
-        arr = np.frombuffer(body[start:start + size], dtype=dtype).reshape(n, width) \
-            if width > 1 else np.frombuffer(body[start:start + size], dtype=dtype)
-        return arr, body.index(b")", start + size) + 1
-    end = body.index(b")\n)", start) + 3 if width > 1 else body.index(b")", start) + 1
-    text = body[start:end].decode().replace("(", " ").replace(")", " ")
-    arr = np.array(text.split(), dtype=dtype)
-    return (arr.reshape(n, width) if width > 1 else arr), end
-
-
-def read_points(path):
-    binary, body = _body(path)
-    return _list(body, 0, binary, np.float64, 3)[0]
-
-
-def read_labels(path):
-    binary, body = _body(path)
-    return _list(body, 0, binary, np.int32, 1)[0]
-
-
-def read_faces(path):
-    binary, body = _body(path)
-    if binary:  # faceCompactList: offsets, then the point labels
-        offsets, pos = _list(body, 0, True, np.int32, 1)
-        labels, _ = _list(body, pos, True, np.int32, 1)
-        return [labels[offsets[i]:offsets[i + 1]] for i in range(len(offsets) - 1)]
-    faces = []
-    for m in re.finditer(rb"\d+\(([\d ]+)\)", body):
-        faces.append(np.array(m.group(1).split(), dtype=np.int32))
-    return faces
-
-
-def empty_patch(path):
-    text = open(path).read()
-    for m in re.finditer(r"(\w+)\s*\{([^}]*)\}", text):
-        if re.search(r"type\s+empty", m.group(2)):
-            n = int(re.search(r"nFaces\s+(\d+)", m.group(2)).group(1))
-            s = int(re.search(r"startFace\s+(\d+)", m.group(2)).group(1))
-            return s, n
-    raise ValueError(f"{path}: no empty patch")
 
 
 def parameter(case_dir, key):

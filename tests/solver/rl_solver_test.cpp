@@ -130,6 +130,22 @@ TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
   }
   EXPECT_EQ(readJsonFile((whole / run / "policy.json").string()),
             readJsonFile((part / run / "policy.json").string()));
+
+  // The figures of the run (learning curve, trajectories, vorticity + surface pressure of the
+  // snapshots through OpenFOAM's postProcess) are real pictures, not empty canvases.
+  const std::string script = std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/plot_rl.py";
+  ASSERT_TRUE(captureOutput({"/usr/bin/python3", script, whole.string()}, 300).has_value())
+      << "tools/plot_rl.py failed";
+  for (const char* png : {"rl.png", "trajectories.png", "snapshots.png"}) {
+    const std::optional<std::string> spread = captureOutput(
+        {"/usr/bin/python3", "-c",
+         "import sys, matplotlib.image as m; print(float(m.imread(sys.argv[1]).std()))",
+         (whole / png).string()},
+        60);
+    ASSERT_TRUE(spread.has_value()) << png;
+    EXPECT_GT(std::stod(*spread), 0.05) << png;
+    EXPECT_GT(fs::file_size(whole / png), 20000u) << png;
+  }
 }
 
 }  // namespace

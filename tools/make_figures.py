@@ -1,0 +1,133 @@
+#!/usr/bin/python3
+"""Every figure of SPEC section 9 that the given run folders allow, collected in one folder with
+a Markdown gallery (OUT/README.md) that also lists what is still missing and why.
+
+    tools/make_figures.py --out docs/figures/reduced \\
+        [--datasets runs/datasets/reduced] [--validation runs/validation/small] \\
+        [--pretrain runs/pretrain/reduced] [--perceive runs/perceive/reduced] \\
+        [--rl runs/rl/reduced] [--sensitivity-data runs/datasets/reduced/test1.h5]
+
+- flow_fixed.png, flow_oscillating.png: vorticity of the two-cylinder system at the last written
+  time of the test4 (fixed obstacle) and train (moving obstacle) data-set cases (plot_flow.py)
+- validation_*.png: the validation suite's figures (Cd/Cl histories, spectra, overset mesh,
+  mesh convergence), copied from VALIDATION/figures
+- pretrain_loss.png, perceive_errors.png, perceive_trajectories.png: the learning stages' figures
+- rl_curves.png, rl_trajectories.png, rl_snapshots.png: the RL figures
+- sensitivity.png (+ .csv): `driver sensitivity` for the paper's six encoders (baseline and
+  pretrained: at initialisation / after pretraining, after perception, after RL) as far as their
+  weights exist
+"""
+import argparse
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DRIVER = os.path.join(HERE, "..", "build", "driver", "driver")
+
+
+def latest_time(case):
+    times = []
+    for name in os.listdir(case):
+        try:
+            t = float(name)
+        except ValueError:
+            continue
+        if t > 0 and os.path.exists(os.path.join(case, name, "U")):
+            times.append((t, name))
+    return max(times)[1] if times else None
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--out", required=True)
+    for name in ("datasets", "validation", "pretrain", "perceive", "rl", "sensitivity-data"):
+        p.add_argument("--" + name)
+    a = p.parse_args()
+    os.makedirs(a.out, exist_ok=True)
+    made, missing = [], []
+
+    def copy(src, name, caption):
+        if src and os.path.exists(src):
+            shutil.copyfile(src, os.path.join(a.out, name))
+            made.append((name, caption))
+        else:
+            missing.append((name, f"{src or 'no folder given'} not found"))
+
+    def flow(case, name, caption):
+        time = latest_time(case) if case and os.path.isdir(case) else None
+        if time is None:
+            missing.append((name, f"{case}: no written time"))
+            return
+        result = subprocess.run(["/usr/bin/python3", os.path.join(HERE, "plot_flow.py"), case,
+                                 time, os.path.join(a.out, name),
+                                 "--title", f"{caption}, t = {float(time):g}"],
+                                capture_output=True, text=True)
+        if result.returncode == 0:
+            made.append((name, f"{caption}, t = {float(time):g}"))
+        else:
+            missing.append((name, "plot_flow.py failed: " + result.stderr.strip()[-300:]))
+
+    d = a.datasets
+    flow(d and os.path.join(d, "test4"), "flow_fixed.png", "vorticity, fixed obstacle (test4)")
+    flow(d and os.path.join(d, "train"), "flow_oscillating.png",
+         "vorticity, randomly moving obstacle (train)")
+    if a.validation and os.path.isdir(os.path.join(a.validation, "figures")):
+        for png in sorted(glob.glob(os.path.join(a.validation, "figures", "*.png"))):
+            copy(png, "validation_" + os.path.basename(png),
+                 "validation: " + os.path.basename(png)[:-4])
+    else:
+        missing.append(("validation_*.png", f"{a.validation}/figures not found"))
+    copy(a.pretrain and os.path.join(a.pretrain, "loss.png"), "pretrain_loss.png",
+         "pretraining losses")
+    copy(a.perceive and os.path.join(a.perceive, "errors.png"), "perceive_errors.png",
+         "obstacle perception: train/test error, pretrained vs baseline")
+    copy(a.perceive and os.path.join(a.perceive, "trajectories.png"),
+         "perceive_trajectories.png", "inferred vs real obstacle trajectories")
+    copy(a.rl and os.path.join(a.rl, "rl.png"), "rl_curves.png", "RL learning curves")
+    copy(a.rl and os.path.join(a.rl, "trajectories.png"), "rl_trajectories.png",
+         "agent trajectories, first and last episode")
+    copy(a.rl and os.path.join(a.rl, "snapshots.png"), "rl_snapshots.png",
+         "vorticity and surface pressure early and late in training")
+
+    # The six encoders of the paper's sensitivity figure, as far as they exist.
+    models = ["baseline, initialisation=random:1"]
+    if a.pretrain and os.path.exists(os.path.join(a.pretrain, "encoder.json")):
+        models.append("pretrained, after pretraining=" + os.path.join(a.pretrain, "encoder.json"))
+    for agent in ("baseline", "pretrained"):
+        w = a.perceive and os.path.join(a.perceive, f"{agent}_seed1.json")
+        if w and os.path.exists(w):
+            models.append(f"{agent}, after perception={w}")
+    for agent in ("baseline", "pretrained"):
+        w = a.rl and os.path.join(a.rl, f"{agent}-seed0", "policy.json")
+        if w and os.path.exists(w):
+            models.append(f"{agent}, after RL={w}")
+    data = a.sensitivity_data or (d and os.path.join(d, "test1.h5"))
+    if len(models) > 1 and data and os.path.exists(data):
+        out = os.path.join(a.out, "sensitivity")
+        result = subprocess.run([DRIVER, "sensitivity", "--data", data, "--out", out,
+                                 "--windows", "100", "--model"] + models,
+                                capture_output=True, text=True)
+        if result.returncode == 0:
+            copy(os.path.join(out, "sensitivity.png"), "sensitivity.png",
+                 f"sensitivity heat maps ({len(models)} encoders, {os.path.basename(data)})")
+        else:
+            missing.append(("sensitivity.png", result.stderr.strip()[-300:]))
+    else:
+        missing.append(("sensitivity.png", "needs trained weights (pretrain/perceive/rl) and data"))
+
+    lines = ["# Figures", "", "Made by `tools/make_figures.py " + " ".join(sys.argv[1:]) + "`.", ""]
+    for name, caption in made:
+        lines += [f"## {caption}", "", f"![{caption}]({name})", ""]
+    if missing:
+        lines += ["## Not made", ""] + [f"- `{n}`: {why}" for n, why in missing] + [""]
+    with open(os.path.join(a.out, "README.md"), "w") as f:
+        f.write("\n".join(lines))
+    print(f"make_figures: {len(made)} figures in {a.out}, {len(missing)} missing")
+
+
+if __name__ == "__main__":
+    main()

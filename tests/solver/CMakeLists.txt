@@ -40,7 +40,8 @@ target_compile_definitions(dataset_e2e_tests PRIVATE
 perceptfoam_warnings(dataset_e2e_tests)
 add_dependencies(dataset_e2e_tests perceptFoam driver)
 add_test(NAME solver.dataset_e2e COMMAND dataset_e2e_tests)
-set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 900)
+# COST: the longest tests start first under ctest -j (a clean CI clone has no timing history).
+set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 900 COST 1000)
 
 # driver rl --preset tiny on the real solver: a solver crash redone, a killed driver resumed,
 # both equal to the undisturbed run (a few minutes).
@@ -51,4 +52,5 @@ target_compile_definitions(rl_solver_tests PRIVATE
   PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")
 perceptfoam_warnings(rl_solver_tests)
 add_dependencies(rl_solver_tests perceptFoam driver)
-gtest_discover_tests(rl_solver_tests PROPERTIES LABELS solver TIMEOUT 1500 DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(rl_solver_tests PROPERTIES LABELS solver TIMEOUT 1500 COST 500
+                     DISCOVERY_TIMEOUT 60)

@@ -109,7 +109,7 @@ def main():
     if len(models) > 1 and data and os.path.exists(data):
         out = os.path.join(a.out, "sensitivity")
         result = subprocess.run([DRIVER, "sensitivity", "--data", data, "--out", out,
-                                 "--windows", "100", "--model"] + models,
+                                 "--windows", "50", "--model"] + models,
                                 capture_output=True, text=True)
         if result.returncode == 0:
             copy(os.path.join(out, "sensitivity.png"), "sensitivity.png",

@@ -17,9 +17,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Times read back from folder names carry rounding far below one time step.
-constexpr double kTimeTolerance = 1e-6;
-
 std::string commandFilePath(const fs::path& caseDir) {
   return (caseDir / "commands" / "agent.txt").string();
 }
@@ -65,14 +62,21 @@ CaseInfo readCaseInfo(const fs::path& caseDir) {
   return info;
 }
 
+std::vector<TimeFolder> timeFolders(const fs::path& dir) {
+  std::vector<TimeFolder> out;
+  for (const fs::directory_entry& entry : fs::directory_iterator(dir)) {
+    if (!entry.is_directory()) continue;
+    const std::optional<double> t = parseDouble(entry.path().filename().string());
+    if (t && std::isfinite(*t)) out.push_back({*t, entry.path()});
+  }
+  return out;
+}
+
 double latestWrittenTime(const fs::path& caseDir) {
   // A time folder is a number-named folder holding the fields (0 holds the initial ones).
   double latest = 0.0;
-  for (const fs::directory_entry& entry : fs::directory_iterator(caseDir)) {
-    if (!entry.is_directory()) continue;
-    const std::optional<double> t = parseDouble(entry.path().filename().string());
-    if (t && std::isfinite(*t) && fs::exists(entry.path() / "U") && *t > latest) latest = *t;
-  }
+  for (const TimeFolder& folder : timeFolders(caseDir))
+    if (fs::exists(folder.path / "U") && folder.time > latest) latest = folder.time;
   return latest;
 }
 
@@ -132,10 +136,8 @@ void OpenFoamEnvironment::restoreState(double time) {
   meshCase(caseDir_);
   // Everything after the saved state goes: later time folders, the samples of solver runs that
   // started at or after it (the restarted solver writes them again), later commands.
-  for (const fs::directory_entry& entry : fs::directory_iterator(caseDir_)) {
-    const std::optional<double> t = parseDouble(entry.path().filename().string());
-    if (entry.is_directory() && t && *t > time + kTimeTolerance) fs::remove_all(entry.path());
-  }
+  for (const TimeFolder& folder : timeFolders(caseDir_))
+    if (folder.time > time + kTimeTolerance) fs::remove_all(folder.path);
   const double written = latestWrittenTime(caseDir_);
   if (std::abs(written - time) > kTimeTolerance) {
     throw SolverError(caseDir_.string() + ": no saved state at t = " + formatNumber(time) +
@@ -143,10 +145,8 @@ void OpenFoamEnvironment::restoreState(double time) {
   }
   const fs::path samplesDir = caseDir_ / "postProcessing" / options_.sampleFunction;
   if (fs::is_directory(samplesDir)) {
-    for (const fs::directory_entry& entry : fs::directory_iterator(samplesDir)) {
-      const std::optional<double> t0 = parseDouble(entry.path().filename().string());
-      if (t0 && *t0 > time - kTimeTolerance) fs::remove_all(entry.path());
-    }
+    for (const TimeFolder& folder : timeFolders(samplesDir))
+      if (folder.time > time - kTimeTolerance) fs::remove_all(folder.path);
   }
   const std::string commandFile = commandFilePath(caseDir_);
   if (fs::exists(commandFile)) truncateCommandFile(commandFile, time);
@@ -215,11 +215,9 @@ void OpenFoamEnvironment::finishSavedState(double time) {
   while (savedStates_.size() > static_cast<size_t>(keptSavedStates_) + 1) {
     const double old = savedStates_.front();
     savedStates_.erase(savedStates_.begin());
-    for (const fs::directory_entry& entry : fs::directory_iterator(caseDir_)) {
-      const std::optional<double> t = parseDouble(entry.path().filename().string());
-      if (entry.is_directory() && t && *t > 0 && std::abs(*t - old) < kTimeTolerance)
-        fs::remove_all(entry.path());
-    }
+    for (const TimeFolder& folder : timeFolders(caseDir_))
+      if (folder.time > 0 && std::abs(folder.time - old) < kTimeTolerance)
+        fs::remove_all(folder.path);
   }
 }
 

@@ -37,6 +37,17 @@ struct SolverRunOptions {
 // Meshes the case if it has no mesh yet (Allrun mesh). Throws SolverError with the log's tail.
 void meshCase(const std::filesystem::path& caseDir);
 
+// Times read back from folder names carry rounding far below one time step (a folder of t = 410
+// may be named 409.9999999998835): compare them with this tolerance, never by name.
+constexpr double kTimeTolerance = 1e-6;
+
+// The number-named folders of a case (time folders, 0 included), with their times, in no order.
+struct TimeFolder {
+  double time;
+  std::filesystem::path path;
+};
+std::vector<TimeFolder> timeFolders(const std::filesystem::path& dir);
+
 // Latest written time of a case (0 when none), i.e. where a restart continues.
 double latestWrittenTime(const std::filesystem::path& caseDir);
 

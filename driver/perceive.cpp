@@ -136,19 +136,6 @@ struct Agent {
   json bestPredictions;
 };
 
-double meanOf(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x;
-  return v.empty() ? 0 : s / double(v.size());
-}
-double spreadOf(const std::vector<double>& v) {
-  if (v.size() < 2) return 0;
-  const double m = meanOf(v);
-  double s = 0;
-  for (double x : v) s += (x - m) * (x - m);
-  return std::sqrt(s / double(v.size() - 1));
-}
-
 }  // namespace
 
 json PerceiveConfig::toJson() const {

@@ -303,10 +303,7 @@ Developed prepareDeveloped(const RlConfig& c, const RlOptions& o, std::ostream& 
   progress << "rl: making the developed-flow state in " << d.dir.string() << " ("
            << formatNumber(c.developTime) << " units)" << std::endl;
   const fs::path caseDir = d.dir / "case";
-  std::unique_ptr<FluidEnvironment> env;
-  if (o.environment == "synthetic") {
-    env = makeEnvironment(o.environment, caseDir, o.stallTimeout);
-  } else {
+  if (o.environment == "openfoam") {
     fs::remove_all(caseDir);  // an unfinished attempt
     CaseConfig cc;
     cc.preset = c.mesh;
@@ -315,8 +312,9 @@ Developed prepareDeveloped(const RlConfig& c, const RlOptions& o, std::ostream& 
     cc.writeInterval = 1e7;  // states are written at episode ends (writeAndStop)
     cc.agent.waitForCommands = true;
     writeCase(cc, caseDir, defaultCaseWriterOptions());
-    env = makeEnvironment(o.environment, caseDir, o.stallTimeout);
   }
+  const std::unique_ptr<FluidEnvironment> env =
+      makeEnvironment(o.environment, caseDir, o.stallTimeout);
   env->reset();
   d.frames.window = c.window;
   // In pieces of at most 10 units, to show progress; the last one ends with a saved state.
@@ -345,9 +343,9 @@ void copyDevelopedCase(const fs::path& from, const fs::path& to, double time) {
   fs::create_directories(to);
   for (const fs::directory_entry& entry : fs::directory_iterator(from)) {
     const std::string name = entry.path().filename().string();
-    const std::optional<double> t = parseDouble(name);
-    if (t && *t != 0.0 && std::abs(*t - time) > 1e-6) continue;
     if (name == "postProcessing" || name.rfind("log.", 0) == 0) continue;
+    const std::optional<double> t = parseDouble(name);
+    if (t && *t != 0.0 && std::abs(*t - time) > kTimeTolerance) continue;
     fs::copy(entry.path(), to / name, fs::copy_options::recursive);
   }
 }
@@ -390,8 +388,9 @@ class RlRun {
     json weights;
     if (!o_.weights.empty()) {
       weights = learning::read_json_file(o_.weights);
-      learning::PerceptionNet<float> file = learning::load_perception_net<float>(o_.weights);
-      arch = file.config();
+      arch = learning::PerceptionConfig::from_json(weights.at("meta").at("architecture"));
+      learning::PerceptionNet<float> file(arch);
+      learning::load_net_json(weights, file, o_.weights);  // checks the file, reads its statistics
       standardisation = file.encoder.standardisation;
     } else {
       standardisation = learning::Standardisation<float>::fit(developed_.frames.matrix());
@@ -467,7 +466,6 @@ class RlRun {
                                    {"time", r.time},
                                    {"agent_y", r.agentY},
                                    {"agent_cd", r.agentCd}});
-        meanCd_.push_back(r.meanCd);
       }
       done_ = first + count;
       for (int i = 0; i < count; ++i)
@@ -517,14 +515,12 @@ class RlRun {
     fs::remove_all(to);
     fs::create_directories(to);
     if (o_.environment == "openfoam") {
-      for (const fs::directory_entry& entry : fs::directory_iterator(envDir(envIndex))) {
-        const std::string name = entry.path().filename().string();
-        const std::optional<double> t = parseDouble(name);
-        const bool savedTime = t && std::abs(*t - s.time) < 1e-6;
-        if (savedTime || name == "system" || name == "constant" || name == "caseEnvironment" ||
-            name == "case.foam")
-          fs::copy(entry.path(), to / name, fs::copy_options::recursive);
-      }
+      const fs::path from = envDir(envIndex);
+      for (const char* name : {"system", "constant", "caseEnvironment", "case.foam"})
+        fs::copy(from / name, to / name, fs::copy_options::recursive);
+      for (const TimeFolder& folder : timeFolders(from))
+        if (std::abs(folder.time - s.time) < kTimeTolerance)
+          fs::copy(folder.path, to / folder.path.filename(), fs::copy_options::recursive);
     }
     writeJsonAtomically((to / "taps.json").string(), {{"episode", episode},
                                                       {"env", envIndex},
@@ -682,7 +678,6 @@ class RlRun {
   void writeCheckpoint(const fs::path& path, const fs::path& previous,
                        const std::vector<EnvState>& states, const std::vector<json>& logLines,
                        const std::vector<json>& trajectoryLines) {
-    Stopwatch clock;
     json envs = json::array();
     for (const EnvState& s : states) envs.push_back(envStateToJson(s));
     json j = {{"format", kCheckpointFormat},
@@ -700,7 +695,6 @@ class RlRun {
     // Rotation: the previous checkpoint stays until the new one is completely on disk.
     if (fs::exists(path)) fs::rename(path, previous);
     writeJsonAtomically(path.string(), j);
-    checkpointSeconds_ += clock.seconds();
   }
 
   std::vector<EnvState> loadCheckpoint(const fs::path& path, const fs::path& previous) {
@@ -746,9 +740,6 @@ class RlRun {
       for (const json& line : kept) text += line.dump() + "\n";
       writeFileAtomically(file, text);
     }
-    meanCd_.clear();
-    for (const json& line : readJsonLines((dir_ / "log.jsonl").string()))
-      meanCd_.push_back(line.at("mean_cd").get<double>());
     progress_ << "rl: resuming " << dir_.string() << " after episode " << done_
               << " (t = " << formatNumber(states.front().time) << ")" << std::endl;
     return states;
@@ -777,8 +768,7 @@ class RlRun {
   learning::Rng updateRng_;
   std::vector<std::unique_ptr<FluidEnvironment>> envs_;
   int done_ = 0;
-  std::vector<double> meanCd_;
-  double learnerSeconds_ = 0, checkpointSeconds_ = 0;
+  double learnerSeconds_ = 0;
 };
 
 }  // namespace
@@ -832,11 +822,9 @@ RlResult runRl(const RlOptions& options) {
     const std::string encoder = lines.front().at("encoder").get<std::string>();
     std::vector<double> cd;
     for (const json& l : lines) cd.push_back(l.at("mean_cd").get<double>());
-    double last = 0;
-    const int n = std::min<int>(tail, int(cd.size()));
-    for (int i = int(cd.size()) - n; i < int(cd.size()); ++i) last += cd[size_t(i)] / n;
-    double all = 0;
-    for (double v : cd) all += v / double(cd.size());
+    const size_t n = std::min(size_t(tail), cd.size());
+    const double last = meanOf(std::vector<double>(cd.end() - std::ptrdiff_t(n), cd.end()));
+    const double all = meanOf(cd);
     json& e = byEncoder[encoder];
     e["runs"].push_back({{"dir", entry.path().filename().string()},
                          {"seed", lines.front().at("seed")},
@@ -849,11 +837,8 @@ RlResult runRl(const RlOptions& options) {
   for (auto& [encoder, e] : byEncoder.items()) {
     std::vector<double> v;
     for (const json& run : e["runs"]) v.push_back(run["last_episodes_cd"].get<double>());
-    double mean = 0, var = 0;
-    for (double x : v) mean += x / double(v.size());
-    for (double x : v) var += (x - mean) * (x - mean);
-    e["last_episodes_cd_mean"] = mean;
-    e["last_episodes_cd_std"] = v.size() > 1 ? std::sqrt(var / double(v.size() - 1)) : 0.0;
+    e["last_episodes_cd_mean"] = meanOf(v);
+    e["last_episodes_cd_std"] = spreadOf(v);
     e["last_episodes"] = tail;
   }
   result.summary = {{"config", config.toJson()},

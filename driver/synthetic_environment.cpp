@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "driver/numbers.hpp"
 #include "driver/trajectory.hpp"
 
 namespace perceptfoam {
@@ -59,10 +60,9 @@ void SyntheticEnvironment::restoreState(double time) {
   commands_ = std::make_unique<CommandFileWriter>(path);
   time_ = time;
   agentY_ = commands_->lastCommand() ? commands_->lastCommand()->yTarget : 0.0;
-  if (commands_->lastCommand() && std::abs(commands_->lastCommand()->tEnd - time) > 1e-6 &&
-      time != 0.0) {
-    throw std::runtime_error(path + ": no saved state at t = " + std::to_string(time));
-  }
+  // After the cut the last command ends at or before `time`; a state exists only at its end.
+  if (commands_->lastCommand() && std::abs(commands_->lastCommand()->tEnd - time) > 1e-6)
+    throw std::runtime_error(path + ": no saved state at t = " + formatNumber(time));
 }
 
 std::vector<Sample> SyntheticEnvironment::step(const AgentMove& move) {

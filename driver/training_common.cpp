@@ -357,4 +357,17 @@ std::string runPlotScript(const std::string& script, const std::vector<std::stri
   }
 }
 
+double meanOf(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0 : s / double(v.size());
+}
+double spreadOf(const std::vector<double>& v) {
+  if (v.size() < 2) return 0;
+  const double m = meanOf(v);
+  double s = 0;
+  for (double x : v) s += (x - m) * (x - m);
+  return std::sqrt(s / double(v.size() - 1));
+}
+
 }  // namespace perceptfoam

@@ -125,6 +125,12 @@ void appendJsonLine(const std::string& path, const nlohmann::json& line);
 // The lines of a JSONL file (missing file: none), each parsed.
 std::vector<nlohmann::json> readJsonLines(const std::string& path);
 
+// ---- Statistics over seeds and runs ----
+
+// Mean (0 for none) and sample standard deviation (0 for fewer than two values).
+double meanOf(const std::vector<double>& v);
+double spreadOf(const std::vector<double>& v);
+
 // "1h02m", "3m05s", "12s".
 std::string formatDuration(double seconds);
 

@@ -1,12 +1,19 @@
 # Real-solver tests: each runs overPimpleDyMFoam for a few time units on the small preset
 # (tens of seconds). Label "solver"; run alone with `tools/test.sh -L solver`.
-add_executable(solver_tests solver_test.cpp)
-target_link_libraries(solver_tests PRIVATE driver_openfoam GTest::gtest_main)
-target_compile_definitions(solver_tests PRIVATE
-  PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/solver-tests"
-  PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")
-perceptfoam_warnings(solver_tests)
-add_dependencies(solver_tests perceptFoam driver)
+
+# A real-solver test executable: its own work folder under the build tree, the plugin and the
+# driver built first (tests that run the CLI find it through PERCEPTFOAM_DRIVER_EXECUTABLE).
+function(perceptfoam_solver_test name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/solver-tests"
+    PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")
+  perceptfoam_warnings(${name})
+  add_dependencies(${name} perceptFoam driver)
+endfunction()
+
+perceptfoam_solver_test(solver_tests solver_test.cpp driver_openfoam)
 gtest_discover_tests(solver_tests PROPERTIES LABELS solver TIMEOUT 600 DISCOVERY_TIMEOUT 60)
 
 # The driver's command line: a bad config is rejected with file, field and range, nothing written.
@@ -20,37 +27,20 @@ set_tests_properties(cli.gen_case_rejects_out_of_range_field cli.gen_case_reject
                      PROPERTIES LABELS driver)
 
 # The validation suite (driver validate) on two 3-unit runs: the machinery, not the physics.
-add_executable(validation_solver_tests validation_solver_test.cpp)
-target_link_libraries(validation_solver_tests PRIVATE driver_openfoam GTest::gtest_main)
-target_compile_definitions(validation_solver_tests PRIVATE
-  PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/solver-tests")
-perceptfoam_warnings(validation_solver_tests)
-add_dependencies(validation_solver_tests perceptFoam)
+perceptfoam_solver_test(validation_solver_tests validation_solver_test.cpp driver_openfoam)
 gtest_discover_tests(validation_solver_tests PROPERTIES LABELS solver TIMEOUT 600
                      DISCOVERY_TIMEOUT 60)
 
 # The data pipeline on the real solver: `driver dataset --preset tiny` (five short sets, 2 jobs),
 # then `driver pretrain` and `driver perceive` on its files. One ctest test for the whole binary,
 # so the data sets (the minutes) are made once and shared by its gtest cases.
-add_executable(dataset_e2e_tests dataset_e2e_test.cpp)
-target_link_libraries(dataset_e2e_tests PRIVATE driver_openfoam driver_learning GTest::gtest_main)
-target_compile_definitions(dataset_e2e_tests PRIVATE
-  PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/solver-tests"
-  PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")
-perceptfoam_warnings(dataset_e2e_tests)
-add_dependencies(dataset_e2e_tests perceptFoam driver)
+perceptfoam_solver_test(dataset_e2e_tests dataset_e2e_test.cpp driver_openfoam driver_learning)
 add_test(NAME solver.dataset_e2e COMMAND dataset_e2e_tests)
 # COST: the longest tests start first under ctest -j (a clean CI clone has no timing history).
 set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 900 COST 1000)
 
 # driver rl --preset tiny on the real solver: a solver crash redone, a killed driver resumed,
 # both equal to the undisturbed run (a few minutes).
-add_executable(rl_solver_tests rl_solver_test.cpp)
-target_link_libraries(rl_solver_tests PRIVATE driver_learning GTest::gtest_main)
-target_compile_definitions(rl_solver_tests PRIVATE
-  PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/solver-tests"
-  PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")
-perceptfoam_warnings(rl_solver_tests)
-add_dependencies(rl_solver_tests perceptFoam driver)
+perceptfoam_solver_test(rl_solver_tests rl_solver_test.cpp driver_learning)
 gtest_discover_tests(rl_solver_tests PROPERTIES LABELS solver TIMEOUT 1500 COST 500
                      DISCOVERY_TIMEOUT 60)

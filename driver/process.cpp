@@ -1,8 +1,8 @@
 #include "driver/process.hpp"
 
 #include <fcntl.h>
-#include <sys/prctl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -50,15 +50,20 @@ std::string joinArgs(const std::vector<std::string>& argv) {
 }  // namespace
 
 std::string ProcessStatus::describe() const {
+  std::string text;
   switch (state) {
     case State::Running:
-      return "running";
+      text = "running";
+      break;
     case State::Exited:
-      return "exited with code " + std::to_string(code);
+      text = "exited with code " + std::to_string(code);
+      break;
     case State::Killed:
-      return "killed by signal " + std::to_string(code) + " (" + strsignal(code) + ")";
+      text = code > 0 ? "killed by signal " + std::to_string(code) + " (" + strsignal(code) + ")"
+                      : "killed";
+      break;
   }
-  return "";
+  return note.empty() ? text : text + " (" + note + ")";
 }
 
 ChildProcess ChildProcess::start(const std::vector<std::string>& argv,

@@ -23,7 +23,8 @@ class ProcessError : public std::runtime_error {
 struct ProcessStatus {
   enum class State { Running, Exited, Killed };
   State state = State::Running;
-  int code = 0;  // exit code (Exited) or signal number (Killed)
+  int code = 0;      // exit code (Exited) or signal number (Killed; 0: unknown)
+  std::string note;  // what else is known, e.g. "SLURM job 12 ended as CANCELLED"
 
   bool running() const { return state == State::Running; }
   bool succeeded() const { return state == State::Exited && code == 0; }

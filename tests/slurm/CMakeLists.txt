@@ -1,0 +1,30 @@
+# The slurm executor on a real single-node SLURM cluster (Debian's slurm-wlm + munge), started
+# by the fixture test slurm.start (tools/slurm-local.sh; needs root). Label "slurm"; run alone
+# with `tools/test.sh -L slurm`.
+set(PERCEPTFOAM_SLURM_DIR /tmp/perceptfoam-slurm)
+add_test(NAME slurm.start COMMAND ${PROJECT_SOURCE_DIR}/tools/slurm-local.sh start)
+set_tests_properties(slurm.start PROPERTIES FIXTURES_SETUP slurm LABELS slurm
+                     ENVIRONMENT "PERCEPTFOAM_SLURM_DIR=${PERCEPTFOAM_SLURM_DIR}")
+set(PERCEPTFOAM_SLURM_ENV "SLURM_CONF=${PERCEPTFOAM_SLURM_DIR}/slurm.conf")
+
+add_executable(slurm_executor_tests slurm_executor_test.cpp)
+target_link_libraries(slurm_executor_tests PRIVATE driver_core GTest::gtest_main)
+target_compile_definitions(slurm_executor_tests PRIVATE
+  PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/slurm-tests")
+perceptfoam_warnings(slurm_executor_tests)
+gtest_discover_tests(slurm_executor_tests PROPERTIES LABELS slurm TIMEOUT 300
+                     FIXTURES_REQUIRED slurm ENVIRONMENT "${PERCEPTFOAM_SLURM_ENV}"
+                     DISCOVERY_TIMEOUT 60)
+
+# On the real solver: the tiny data sets as one job array and a two-environment RL run (one job
+# per environment, one of them cancelled mid-episode) equal the local executor's (minutes).
+add_executable(slurm_e2e_tests slurm_e2e_test.cpp)
+target_link_libraries(slurm_e2e_tests PRIVATE driver_learning GTest::gtest_main)
+target_compile_definitions(slurm_e2e_tests PRIVATE
+  PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/slurm-tests"
+  PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")
+perceptfoam_warnings(slurm_e2e_tests)
+add_dependencies(slurm_e2e_tests perceptFoam driver)
+gtest_discover_tests(slurm_e2e_tests PROPERTIES LABELS "slurm;solver" TIMEOUT 1500 COST 400
+                     FIXTURES_REQUIRED slurm ENVIRONMENT "${PERCEPTFOAM_SLURM_ENV}"
+                     DISCOVERY_TIMEOUT 60)

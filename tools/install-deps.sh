@@ -8,6 +8,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-matplotlib python3-numpy python3-h5py
   bzip2 xz-utils patch          # unpacking OpenFOAM's source package for its headers
+  slurm-wlm munge               # the slurm executor's tests: a one-node cluster (tools/slurm-local.sh)
 )
 missing=()
 for p in "${packages[@]}"; do

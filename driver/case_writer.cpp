@@ -9,6 +9,7 @@
 #include "driver/command_file.hpp"
 #include "driver/manifest.hpp"
 #include "driver/numbers.hpp"
+#include "driver/run_lock.hpp"
 #include "driver/trajectory.hpp"
 
 namespace perceptfoam {
@@ -177,12 +178,23 @@ std::string flag(bool value) { return value ? "true" : "false"; }
 
 nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
                          const CaseWriterOptions& options) {
-  if (fs::exists(outDir) && !fs::is_empty(outDir)) {
+  // The folder's run lock (run_lock.hpp) is not part of the case: a folder holding only the lock
+  // counts as empty, and a replaced case keeps it.
+  bool hasContent = false;
+  if (fs::is_directory(outDir))
+    for (const fs::directory_entry& entry : fs::directory_iterator(outDir))
+      hasContent = hasContent || entry.path().filename() != RunLock::kFileName;
+  else
+    hasContent = fs::exists(outDir);
+  if (hasContent) {
     if (!options.overwrite) {
       throw std::runtime_error(outDir.string() +
                                " exists and is not empty (pass --force to replace it)");
     }
-    fs::remove_all(outDir);
+    if (fs::is_directory(outDir))
+      removeFolderContents(outDir.string());
+    else
+      fs::remove_all(outDir);
   }
   if (!fs::is_directory(options.templateDir / "system")) {
     throw std::runtime_error("case template not found: " + options.templateDir.string());

@@ -84,14 +84,25 @@ void writeFile(const std::string& file, const DataSet& data) {
   auto fail = [&](const std::string& what) {
     throw DataSetError(file + ": cannot write " + what + " (" + hdf5Message() + ")");
   };
-  Handle h5(H5Fcreate(file.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+  // Everything the file uses is covered by a checksum, so a damaged file is refused instead of read
+  // as other numbers: the 1.8 file format checksums the metadata (superblock v2, object headers v2;
+  // still readable by any HDF5 >= 1.8, h5py included), and Fletcher32 each chunk of every dataset.
+  Handle access(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  H5Pset_libver_bounds(access.get(), H5F_LIBVER_V18, H5F_LIBVER_V18);
+  Handle h5(H5Fcreate(file.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, access.get()), H5Fclose);
   if (!h5.valid()) fail("the file");
   const hsize_t n = data.size();
 
+  Handle columnProperties(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+  if (n > 0) {
+    const hsize_t chunk = std::min<hsize_t>(n, 65536);
+    H5Pset_chunk(columnProperties.get(), 1, &chunk);
+    H5Pset_fletcher32(columnProperties.get());
+  }
   for (int c = 0; c < 7; ++c) {
     Handle space(H5Screate_simple(1, &n, nullptr), H5Sclose);
     Handle set(H5Dcreate2(h5.get(), kColumnNames[c], H5T_IEEE_F64LE, space.get(), H5P_DEFAULT,
-                          H5P_DEFAULT, H5P_DEFAULT),
+                          columnProperties.get(), H5P_DEFAULT),
                H5Dclose);
     const std::vector<double>& column = data.*kColumns[c];
     if (!set.valid() || (n > 0 && H5Dwrite(set.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL,
@@ -104,11 +115,14 @@ void writeFile(const std::string& file, const DataSet& data) {
   hsize_t dims[2] = {n, hsize_t(data.nTaps)};
   Handle space(H5Screate_simple(2, dims, nullptr), H5Sclose);
   Handle properties(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
-  if (n > 0 && data.nTaps > 0 && H5Zfilter_avail(H5Z_FILTER_DEFLATE) > 0) {
+  if (n > 0 && data.nTaps > 0) {
     hsize_t chunk[2] = {std::min<hsize_t>(n, 1024), hsize_t(data.nTaps)};
     H5Pset_chunk(properties.get(), 2, chunk);
-    H5Pset_shuffle(properties.get());
-    H5Pset_deflate(properties.get(), 4);
+    if (H5Zfilter_avail(H5Z_FILTER_DEFLATE) > 0) {
+      H5Pset_shuffle(properties.get());
+      H5Pset_deflate(properties.get(), 4);
+    }
+    H5Pset_fletcher32(properties.get());
   }
   Handle p(H5Dcreate2(h5.get(), "p", H5T_IEEE_F32LE, space.get(), H5P_DEFAULT, properties.get(),
                       H5P_DEFAULT),

@@ -9,9 +9,11 @@
 //   f.attrs["format"]                 # "perceptfoam dataset v1"
 //
 // Files are written to `<path>.tmp` and renamed into place, so a file at `path` is always whole
-// (a killed or disk-full write leaves no half file behind under the real name). The functions
-// serialise their use of libhdf5 (Debian's build is not thread-safe), so they may be called from
-// several threads.
+// (a killed or disk-full write leaves no half file behind under the real name). Checksums cover
+// the file's metadata (the HDF5 1.8 format) and every dataset chunk (Fletcher32), so a damaged
+// file fails to read with an error naming it instead of giving other numbers (files written
+// before this have no checksums). The functions serialise their use of libhdf5 (Debian's build
+// is not thread-safe), so they may be called from several threads.
 #pragma once
 
 #include <cstddef>

@@ -45,7 +45,10 @@ void syncPath(const std::string& path) {
   }
 }
 
-void writeFileAtomically(const std::string& path, const std::string& contents) {
+namespace {
+
+// Writes and fsyncs `<path>.tmp`; removes it and throws on failure. Returns its name.
+std::string writeTemporary(const std::string& path, const std::string& contents) {
   const std::string temporary = path + ".tmp";
   int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) {
@@ -70,12 +73,35 @@ void writeFileAtomically(const std::string& path, const std::string& contents) {
     ::unlink(temporary.c_str());
     throw std::runtime_error(temporary + ": close failed (" + systemErrorText(error) + ")");
   }
+  return temporary;
+}
+
+void renameIntoPlace(const std::string& temporary, const std::string& path) {
   if (::rename(temporary.c_str(), path.c_str()) != 0) {
     int error = errno;
     ::unlink(temporary.c_str());
     throw std::runtime_error(path + ": cannot rename " + temporary + " into place (" +
                              systemErrorText(error) + ")");
   }
+}
+
+}  // namespace
+
+void writeFileAtomically(const std::string& path, const std::string& contents) {
+  renameIntoPlace(writeTemporary(path, contents), path);
+  syncPath(parentFolder(path));
+}
+
+void writeFileRotating(const std::string& path, const std::string& previous,
+                       const std::string& contents) {
+  const std::string temporary = writeTemporary(path, contents);
+  if (::rename(path.c_str(), previous.c_str()) != 0 && errno != ENOENT) {
+    int error = errno;
+    ::unlink(temporary.c_str());
+    throw std::runtime_error(path + ": cannot rename it to " + previous + " (" +
+                             systemErrorText(error) + ")");
+  }
+  renameIntoPlace(temporary, path);
   syncPath(parentFolder(path));
 }
 

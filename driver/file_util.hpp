@@ -15,6 +15,13 @@ std::string readWholeFile(const std::string& path, const std::string& what = "fi
 // device"); the temporary file is removed on failure.
 void writeFileAtomically(const std::string& path, const std::string& contents);
 
+// A checkpoint's rotation: `contents` go to `<path>.tmp` (fsynced) first; only then does an
+// existing `path` become `previous` (replacing it) and the new file `path`. A failed write (disk
+// full) leaves `path` and `previous` as they were and no temporary file; a kill between the two
+// renames leaves `previous` (the last good file) and the complete `<path>.tmp`.
+void writeFileRotating(const std::string& path, const std::string& previous,
+                       const std::string& contents);
+
 // fsync of an existing file or folder by path (errors are reported as std::runtime_error).
 void syncPath(const std::string& path);
 

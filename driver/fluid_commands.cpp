@@ -2,11 +2,13 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "driver/case_writer.hpp"
 #include "driver/commands.hpp"
 #include "driver/config.hpp"
 #include "driver/dataset_runner.hpp"
+#include "driver/run_lock.hpp"
 #include "driver/simulate.hpp"
 
 namespace perceptfoam {
@@ -37,6 +39,8 @@ void addGenCaseCommand(CLI::App& app, const CommandLine& commandLine) {
     const CaseConfig config = options->config.empty()
                                   ? parseCaseConfig(nlohmann::json::object(), "<defaults>")
                                   : loadCaseConfig(options->config);
+    // A case a running simulate (or dataset) holds is not replaced, not even with --force.
+    if (fs::is_directory(options->out)) RunLock::refuseIfHeld(options->out);
     CaseWriterOptions writer = defaultCaseWriterOptions();
     writer.overwrite = options->force;
     const nlohmann::json description = writeCase(config, options->out, writer);
@@ -64,6 +68,9 @@ void addSimulateCommand(CLI::App& app, const CommandLine& commandLine) {
       ->check(CLI::PositiveNumber);
   command->callback([options, caseDir, commandLine]() {
     options->commandLine = commandLine;
+    // One simulate per case folder (a missing folder is left to simulateCase's error).
+    std::optional<RunLock> lock;
+    if (fs::is_directory(*caseDir)) lock.emplace(*caseDir, commandLine);
     simulateCase(*caseDir, *options);
   });
 }

@@ -5,6 +5,7 @@
 #include "driver/commands.hpp"
 #include "driver/perceive.hpp"
 #include "driver/pretrain.hpp"
+#include "driver/run_lock.hpp"
 #include "driver/sensitivity.hpp"
 
 namespace perceptfoam {
@@ -39,6 +40,7 @@ void addPretrainCommand(CLI::App& app, const CommandLine& commandLine) {
     if (options->run.out.empty()) throw std::runtime_error("pretrain: --out RUN is required");
     options->run.commandLine = commandLine;
     options->run.plot = !options->noPlot;
+    const RunLock lock(options->run.out, commandLine);  // one pretrain per RUN folder
     runPretrain(options->run);
   });
 }
@@ -80,6 +82,7 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
     if (options->seeds > 0) options->run.seeds = options->seeds;
     options->run.commandLine = commandLine;
     options->run.plot = !options->noPlot;
+    const RunLock lock(options->run.out, commandLine);  // one perceive per RUN folder
     runPerceive(options->run);
   });
 }
@@ -109,6 +112,7 @@ void addSensitivityCommand(CLI::App& app, const CommandLine& commandLine) {
       options->run.models.push_back(parseSensitivityModel(m));
     options->run.commandLine = commandLine;
     options->run.plot = !options->noPlot;
+    const RunLock lock(options->run.out, commandLine);  // one sensitivity per output folder
     runSensitivity(options->run);
   });
 }

@@ -161,23 +161,19 @@ void truncateLog(const std::string& path, int step) {
   writeFileAtomically(path, kept);
 }
 
-json readCheckpoint(const std::string& out, std::string& used) {
-  std::string errors;
-  for (const char* name : {"checkpoint.json", "checkpoint.prev.json"}) {
-    const std::string path = (fs::path(out) / name).string();
-    if (!fs::exists(path)) continue;
-    try {
-      json j = learning::read_json_file(path);
-      if (j.value("format", "") != kCheckpointFormat)
-        throw std::runtime_error(path + ": not a pretraining checkpoint");
-      used = path;
-      return j;
-    } catch (const std::exception& e) {
-      errors += std::string(errors.empty() ? "" : "; ") + e.what();
-    }
+json readCheckpoint(const std::string& out, std::string& used, std::ostream& progress) {
+  const std::string path = (fs::path(out) / "checkpoint.json").string();
+  const std::string previous = (fs::path(out) / "checkpoint.prev.json").string();
+  if (!fs::exists(path) && !fs::exists(previous))
+    throw TrainingError(
+        out + ": --resume needs a checkpoint.json (or checkpoint.prev.json), there is none");
+  try {
+    return loadCheckpointWithFallback(path, previous, kCheckpointFormat, "pretrain", progress,
+                                      used);
+  } catch (const TrainingError& e) {
+    throw TrainingError(
+        out + ": --resume needs a readable checkpoint.json (or checkpoint.prev.json): " + e.what());
   }
-  throw TrainingError(out + ": --resume needs a checkpoint.json (or checkpoint.prev.json)" +
-                      (errors.empty() ? std::string(", there is none") : ": " + errors));
 }
 
 }  // namespace
@@ -258,7 +254,7 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   json checkpoint;
   std::string checkpointUsed;
   if (options.resume) {
-    checkpoint = readCheckpoint(options.out, checkpointUsed);
+    checkpoint = readCheckpoint(options.out, checkpointUsed, progress);
     const PretrainConfig saved = parsePretrainConfig(checkpoint.at("config"), checkpointUsed);
     if (!options.configPath.empty()) {
       // Only the length (with a constant schedule) and the thread count may change on resume.
@@ -373,8 +369,7 @@ PretrainResult runPretrain(const PretrainOptions& options) {
                {"schedule", schedule.toJson()}};
     if (mode == learning::TargetMode::kEma)
       ck["ema"] = learning::state_dict_to_json(emaTarget.parameters(), json::object());
-    if (fs::exists(checkpointPath)) fs::rename(checkpointPath, file("checkpoint.prev.json"));
-    writeFileAtomically(checkpointPath, ck.dump());
+    writeCheckpointFile(checkpointPath, file("checkpoint.prev.json"), ck);
   };
 
   PretrainResult result;

@@ -1,5 +1,7 @@
 #include "driver/training_common.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -211,6 +213,81 @@ std::uint64_t fingerprint(const Series& series) {
   return h;
 }
 
+// ---- Checkpoints ----
+
+namespace {
+const char* const kChecksumField = "checksum";
+}  // namespace
+
+std::string checkpointChecksum(const json& checkpoint) {
+  json body = checkpoint;
+  if (body.is_object()) body.erase(kChecksumField);
+  const std::string text = body.dump();
+  std::uint64_t h = 1469598103934665603ULL;
+  for (unsigned char c : text) h = (h ^ c) * 1099511628211ULL;
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return hex;
+}
+
+void writeCheckpointFile(const std::string& path, const std::string& previous, json checkpoint) {
+  checkpoint[kChecksumField] = checkpointChecksum(checkpoint);
+  try {
+    writeFileRotating(path, previous, checkpoint.dump());
+  } catch (const std::exception& e) {
+    throw TrainingError(e.what());
+  }
+}
+
+json readCheckpointFile(const std::string& path, const std::string& format) {
+  json j;
+  try {
+    j = readJsonFile(path);
+  } catch (const std::exception& e) {
+    throw TrainingError(e.what());
+  }
+  if (!j.is_object() || j.value("format", "") != format)
+    throw TrainingError(path + ": not a " + format + " file");
+  if (j.contains(kChecksumField)) {
+    const json& stored = j.at(kChecksumField);
+    if (!stored.is_string() || stored.get<std::string>() != checkpointChecksum(j))
+      throw TrainingError(path + ": checksum mismatch (the file is damaged)");
+  }
+  return j;
+}
+
+json loadCheckpointWithFallback(const std::string& path, const std::string& previous,
+                                const std::string& format, const std::string& stage,
+                                std::ostream& progress, std::string& used) {
+  std::string newestError;
+  try {
+    json j = readCheckpointFile(path, format);
+    used = path;
+    return j;
+  } catch (const TrainingError& e) {
+    newestError = e.what();
+  }
+  if (!std::filesystem::exists(previous)) throw TrainingError(newestError);
+  json j;
+  try {
+    j = readCheckpointFile(previous, format);
+  } catch (const TrainingError& e) {
+    throw TrainingError(newestError + "; and the previous checkpoint: " + e.what());
+  }
+  std::string aside;
+  if (std::filesystem::exists(path)) {
+    aside = path + ".damaged";
+    std::error_code error;
+    std::filesystem::rename(path, aside, error);
+    if (error) aside.clear();
+  }
+  progress << stage << ": " << newestError << "; using the previous checkpoint " << previous
+           << (aside.empty() ? std::string() : " (the damaged file is kept as " + aside + ")")
+           << std::endl;
+  used = previous;
+  return j;
+}
+
 // ---- Batches ----
 
 BatchSchedule::BatchSchedule(int first, int last, int chunkLength, int chunks)
@@ -291,10 +368,30 @@ std::vector<int> evenlySpaced(int first, int last, int count) {
 // ---- Logs, progress ----
 
 void appendJsonLine(const std::string& path, const json& line) {
-  std::ofstream out(path, std::ios::app | std::ios::binary);
-  out << line.dump() << "\n";
-  out.flush();
-  if (!out) throw TrainingError(path + ": cannot append a log line");
+  // One write of the whole line; on failure (disk full) the file is cut back to its old length,
+  // so a log never ends in a partial line that a later append would glue onto.
+  const std::string text = line.dump() + "\n";
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+  if (fd < 0)
+    throw TrainingError(path + ": cannot append a log line (" + systemErrorText(errno) + ")");
+  struct stat before {};
+  const bool sized = ::fstat(fd, &before) == 0;
+  size_t written = 0;
+  int failure = 0;
+  while (written < text.size() && failure == 0) {
+    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0)
+      failure = errno;
+    else
+      written += size_t(n);
+  }
+  if (failure != 0 && sized && ::ftruncate(fd, before.st_size) != 0) {
+    // nothing more to do: the reader drops a broken last line
+  }
+  if (::close(fd) != 0 && failure == 0) failure = errno;
+  if (failure != 0)
+    throw TrainingError(path + ": cannot append a log line (" + systemErrorText(failure) + ")");
 }
 
 std::vector<json> readJsonLines(const std::string& path) {

@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "driver/commands.hpp"
+#include "driver/run_lock.hpp"
 #include "driver/validation.hpp"
 
 namespace perceptfoam {
@@ -59,6 +60,8 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
     if (options->oscillationFrequency > 0) run.oscillationFrequency = options->oscillationFrequency;
     run.plots = !options->noPlots;
     run.commandLine = commandLine;
+    // The table and figures are those of OUT as a whole: one validate per OUT.
+    const RunLock lock(run.outDir.string(), commandLine);
     runValidation(run);
   });
 }

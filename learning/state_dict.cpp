@@ -1,7 +1,12 @@
 #include "learning/state_dict.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -137,16 +142,35 @@ void rng_from_json(const nlohmann::json& j, Rng& rng) {
 }
 
 void write_json_file(const std::string& path, const nlohmann::json& j) {
+  // path.tmp, fsync, rename: a failed write (disk full) leaves the old file and no temporary.
   const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(path + ": cannot open for writing");
-    out << j.dump();
-    out.flush();
-    if (!out) throw std::runtime_error(path + ": write failed");
+  const std::string text = j.dump();
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0)
+    throw std::runtime_error(path + ": cannot open " + tmp + " for writing (" +
+                             std::strerror(errno) + ")");
+  size_t written = 0;
+  int failure = 0;
+  while (written < text.size() && failure == 0) {
+    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0)
+      failure = errno;
+    else
+      written += static_cast<size_t>(n);
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0)
-    throw std::runtime_error(path + ": cannot rename " + tmp + " into place");
+  if (failure == 0 && ::fsync(fd) != 0 && errno != EINVAL) failure = errno;
+  if (::close(fd) != 0 && failure == 0) failure = errno;
+  if (failure == 0 && std::rename(tmp.c_str(), path.c_str()) != 0) {
+    failure = errno;
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(path + ": cannot rename " + tmp + " into place (" +
+                             std::strerror(failure) + ")");
+  }
+  if (failure != 0) {
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(path + ": write failed (" + std::strerror(failure) + ")");
+  }
 }
 
 nlohmann::json read_json_file(const std::string& path) {
@@ -161,9 +185,23 @@ nlohmann::json read_json_file(const std::string& path) {
   }
 }
 
+std::string weights_checksum(const nlohmann::json& j) {
+  nlohmann::json body = j;
+  if (body.is_object() && body.contains("meta") && body["meta"].is_object())
+    body["meta"].erase("checksum");
+  const std::string text = body.dump();
+  uint64_t h = 1469598103934665603ULL;  // FNV-1a 64
+  for (unsigned char c : text) h = (h ^ c) * 1099511628211ULL;
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return hex;
+}
+
 template <typename T>
 void save_weights(const std::string& path, PerceptionNet<T>& net) {
-  write_json_file(path, net_to_json(net));
+  nlohmann::json j = net_to_json(net);
+  j["meta"]["checksum"] = weights_checksum(j);
+  write_json_file(path, j);
 }
 
 namespace {
@@ -176,6 +214,9 @@ void check_meta(const nlohmann::json& j, const std::string& path) {
   if (meta.value("version", 0) != 1)
     throw std::runtime_error(path + ": unsupported format version " +
                              meta.value("version", nlohmann::json()).dump());
+  if (meta.contains("checksum") &&
+      (!meta.at("checksum").is_string() || meta.at("checksum") != weights_checksum(j)))
+    throw std::runtime_error(path + ": checksum mismatch (the file is damaged)");
 }
 }  // namespace
 
@@ -218,18 +259,20 @@ void load_weights(const std::string& path, PerceptionNet<T>& net, const LoadOpti
   load_net_json(read_json_file(path), net, path, options);
 }
 
+PerceptionConfig architecture_of(const nlohmann::json& j, const std::string& source) {
+  check_meta(j, source);
+  try {
+    return PerceptionConfig::from_json(j.at("meta").at("architecture"));
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(source + ": meta.architecture is incomplete (" + e.what() + ")");
+  }
+}
+
 template <typename T>
 PerceptionNet<T> load_perception_net(const std::string& path) {
   const nlohmann::json j = read_json_file(path);
-  check_meta(j, path);
-  PerceptionConfig config;
-  try {
-    config = PerceptionConfig::from_json(j.at("meta").at("architecture"));
-  } catch (const nlohmann::json::exception& e) {
-    throw std::runtime_error(path + ": meta.architecture is incomplete (" + e.what() + ")");
-  }
-  PerceptionNet<T> net(config, 0);
-  load_weights(path, net);
+  PerceptionNet<T> net(architecture_of(j, path), 0);
+  load_net_json(j, net, path);
   return net;
 }
 

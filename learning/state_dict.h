@@ -53,11 +53,18 @@ template <typename T>
 void load_net_json(const nlohmann::json& j, PerceptionNet<T>& net, const std::string& source,
                    const LoadOptions& options = {});
 
-// The weights file of a PerceptionNet.
+// The weights file of a PerceptionNet. save_weights adds meta.checksum (weights_checksum), which
+// loading checks when present, so a damaged file that still parses (a changed digit) is refused;
+// files without one (older, or converted from PyTorch) load as before.
 template <typename T>
 void save_weights(const std::string& path, PerceptionNet<T>& net);
+// FNV-1a 64 (16 hex digits) of the JSON text of `j` without meta.checksum.
+std::string weights_checksum(const nlohmann::json& j);
 template <typename T>
 void load_weights(const std::string& path, PerceptionNet<T>& net, const LoadOptions& options = {});
+// The architecture in a weights file's meta (its format, version and checksum checked first);
+// errors name `source`.
+PerceptionConfig architecture_of(const nlohmann::json& j, const std::string& source);
 // Builds the net described by the file's meta.architecture (all its heads) and loads it.
 template <typename T>
 PerceptionNet<T> load_perception_net(const std::string& path);

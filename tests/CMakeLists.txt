@@ -2,6 +2,7 @@
 add_subdirectory(learning)
 if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_subdirectory(driver)
+  add_subdirectory(faults)
   if(PERCEPTFOAM_BUILD_OPENFOAM_PLUGIN)
     add_subdirectory(solver)
   endif()

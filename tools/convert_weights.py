@@ -84,7 +84,8 @@ def to_torch(src, dst):
 
 def to_json(src, dst):
     saved = torch.load(src)
-    out = {"meta": saved["meta"]}
+    # meta.checksum belongs to the tensors of the file it came from, not to these.
+    out = {"meta": {k: v for k, v in saved["meta"].items() if k != "checksum"}}
     for k, t in saved["state_dict"].items():
         out[k] = {"shape": list(t.shape), "data": t.detach().float().reshape(-1).tolist()}
     with open(dst, "w") as f:

@@ -133,7 +133,10 @@ TEST(Pretrain, LossesFiniteAndFallingWeightsLoadBack) {
   EXPECT_TRUE(net.has_head("head2"));
   const json ck = learning::read_json_file(folder.file("run/checkpoint.json"));
   EXPECT_EQ(ck["step"], 60);
-  EXPECT_EQ(ck["net"], learning::read_json_file(folder.file("run/encoder.json")));
+  json weights = learning::read_json_file(folder.file("run/encoder.json"));
+  EXPECT_EQ(weights["meta"]["checksum"], learning::weights_checksum(weights));
+  weights["meta"].erase("checksum");  // the file's own; the checkpoint has one for all of it
+  EXPECT_EQ(ck["net"], weights);
   const json manifest = learning::read_json_file(folder.file("run/manifest.json"));
   EXPECT_EQ(manifest["config"]["window"], 8);
   EXPECT_EQ(manifest["data"]["trainFrames"], 320);

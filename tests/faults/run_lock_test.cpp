@@ -1,0 +1,278 @@
+// The output-folder lock across processes: a second taker is refused naming the first, a lock of
+// a killed holder is taken over (also by several racing takers, one at a time), sub-folders of
+// one output folder lock independently.
+#include "driver/run_lock.hpp"
+
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "tests/faults/fault_util.hpp"
+
+namespace perceptfoam {
+namespace {
+
+using namespace faults;
+using nlohmann::json;
+
+// A child process that takes the lock of `folder`, writes one byte to `ready` and then waits
+// until `release` can be read (or is killed).
+struct Holder {
+  pid_t pid = -1;
+  int release = -1;
+
+  static Holder start(const std::string& folder) {
+    int ready[2], release[2];
+    if (::pipe(ready) != 0 || ::pipe(release) != 0) throw std::runtime_error("pipe");
+    Holder h;
+    h.pid = ::fork();
+    if (h.pid == 0) {
+      ::close(ready[0]);
+      ::close(release[1]);
+      char c = 'x';
+      try {
+        RunLock lock(folder, {"holder", "--out", folder});
+        if (::write(ready[1], &c, 1) != 1) ::_exit(3);
+        if (::read(release[0], &c, 1) < 0) ::_exit(4);
+        lock.release();
+        ::_exit(0);
+      } catch (...) {
+        c = 'e';
+        if (::write(ready[1], &c, 1) != 1) ::_exit(5);
+        ::_exit(2);
+      }
+    }
+    ::close(ready[1]);
+    ::close(release[0]);
+    char c = 0;
+    if (::read(ready[0], &c, 1) != 1 || c != 'x') throw std::runtime_error("holder failed");
+    ::close(ready[0]);
+    h.release = release[1];
+    return h;
+  }
+  int finish() {
+    char c = 'r';
+    if (::write(release, &c, 1) != 1) return -1;
+    ::close(release);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  void kill() {
+    ::kill(pid, SIGKILL);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    ::close(release);
+  }
+};
+
+TEST(RunLock, HolderIsWrittenAndTheFileGoesWithTheLock) {
+  TempFolder dir;
+  const std::string folder = dir.file("out/run");  // created by the lock
+  {
+    RunLock lock(folder, {"driver", "pretrain", "--out", folder});
+    ASSERT_TRUE(fs::exists(RunLock::lockPath(folder)));
+    const json j = json::parse(readText(RunLock::lockPath(folder)));
+    EXPECT_EQ(j.at("pid").get<long>(), long(::getpid()));
+    EXPECT_EQ(j.at("host").get<std::string>(), lockHostName());
+    EXPECT_EQ(j.at("commandLine"), json({"driver", "pretrain", "--out", folder}));
+    EXPECT_EQ(j.at("started").get<std::string>().size(), 20u);  // 2026-12-15T09:30:00Z
+    ASSERT_TRUE(RunLock::holder(folder).has_value());
+    // The same process again: refused too (a second run in one process is the same mistake).
+    EXPECT_THROW(RunLock(folder, {"again"}), RunLockBusy);
+    // A run that starts afresh clears its folder but keeps the lock.
+    writeText(folder + "/old/file.txt", "x");
+    removeFolderContents(folder);
+    EXPECT_FALSE(fs::exists(folder + "/old"));
+    EXPECT_TRUE(fs::exists(RunLock::lockPath(folder)));
+  }
+  EXPECT_FALSE(fs::exists(RunLock::lockPath(folder)));
+  EXPECT_FALSE(RunLock::holder(folder).has_value());
+  // Moved locks release once.
+  RunLock a(folder, {"a"});
+  RunLock b = std::move(a);
+  EXPECT_FALSE(a.held());
+  EXPECT_TRUE(b.held());
+  b.release();
+  EXPECT_FALSE(fs::exists(RunLock::lockPath(folder)));
+}
+
+TEST(RunLock, SecondTakerInAnotherProcessIsRefusedNamingTheFirst) {
+  TempFolder dir;
+  const std::string folder = dir.file("run");
+  Holder first = Holder::start(folder);
+  const std::string message = errorOf([&] { RunLock(folder, {"second"}); });
+  const std::string expected = folder + " is in use by pid " + std::to_string(first.pid) +
+                               " on host " + lockHostName() + " since ";
+  const bool named = message.rfind(expected, 0) == 0 &&
+                     contains(message, ", command holder --out " + folder +
+                                           "; wait for it or "
+                                           "remove " +
+                                           RunLock::lockPath(folder) + " if that process is gone");
+  EXPECT_TRUE(named) << message;
+  // refuseIfHeld (gen-case --force) refuses the same way; another folder is free.
+  EXPECT_EQ(errorOf([&] { RunLock::refuseIfHeld(folder); }), message);
+  EXPECT_EQ(errorOf([&] { RunLock(dir.file("other"), {"third"}); }), "(no error)");
+  const std::string lockText = readText(RunLock::lockPath(folder));
+  EXPECT_EQ(first.finish(), 0);
+  EXPECT_FALSE(fs::exists(RunLock::lockPath(folder)));
+  // Once released the folder is free again.
+  EXPECT_EQ(errorOf([&] { RunLock(folder, {"later"}); }), "(no error)");
+  recordFault("second run on a folder in use (other process)", 1, named ? 1 : 0, 0);
+}
+
+TEST(RunLock, LockOfAKilledHolderIsTakenOverWithAMessage) {
+  TempFolder dir;
+  const std::string folder = dir.file("run");
+  Holder first = Holder::start(folder);
+  const long pid = first.pid;
+  first.kill();  // SIGKILL: no destructor, the lock file stays
+  ASSERT_TRUE(fs::exists(RunLock::lockPath(folder)));
+  EXPECT_FALSE(RunLock::holder(folder).has_value());  // stale
+  std::ostringstream messages;
+  bool taken = false;
+  {
+    RunLock lock(folder, {"second"}, &messages);
+    taken =
+        json::parse(readText(RunLock::lockPath(folder))).at("pid").get<long>() == long(::getpid());
+  }
+  const bool told =
+      contains(messages.str(), "taking over the stale lock " + RunLock::lockPath(folder) +
+                                   " of pid " + std::to_string(pid)) &&
+      contains(messages.str(), "(no process " + std::to_string(pid));
+  EXPECT_TRUE(taken);
+  EXPECT_TRUE(told) << messages.str();
+  EXPECT_FALSE(fs::exists(RunLock::lockPath(folder)));
+  recordFault("stale lock of a killed run", 1, taken && told ? 1 : 0, 0);
+}
+
+// A lock written by hand: a reused pid (ours, with another start time), a rebooted host, another
+// host, an unreadable file.
+TEST(RunLock, StaleAndForeignHoldersAreToldApart) {
+  TempFolder dir;
+  const std::string folder = dir.file("run");
+  fs::create_directories(folder);
+  const auto writeLock = [&](const json& j) { writeText(RunLock::lockPath(folder), j.dump()); };
+  const json self = {{"pid", long(::getpid())},
+                     {"host", lockHostName()},
+                     {"started", "2026-01-01T00:00:00Z"},
+                     {"commandLine", {"old"}}};
+  std::ostringstream messages;
+  json reused = self;
+  reused["processStart"] = 1;  // not our start time
+  writeLock(reused);
+  EXPECT_EQ(errorOf([&] { RunLock(folder, {"x"}, &messages); }), "(no error)");
+  EXPECT_TRUE(contains(messages.str(), "now belongs to another process")) << messages.str();
+
+  json rebooted = self;
+  rebooted["bootId"] = "not-this-boot";
+  writeLock(rebooted);
+  EXPECT_EQ(errorOf([&] { RunLock(folder, {"x"}, &messages); }), "(no error)");
+  EXPECT_TRUE(contains(messages.str(), "this host rebooted since")) << messages.str();
+
+  json foreign = self;
+  foreign["host"] = "some-other-node";
+  writeLock(foreign);
+  EXPECT_TRUE(contains(errorOf([&] { RunLock(folder, {"x"}, &messages); }),
+                       folder + " is in use by pid " + std::to_string(::getpid()) +
+                           " on host some-other-node since 2026-01-01T00:00:00Z, command old"));
+
+  writeText(RunLock::lockPath(folder), "{\"pid\": 12");
+  EXPECT_EQ(errorOf([&] { RunLock(folder, {"x"}, &messages); }),
+            RunLock::lockPath(folder) +
+                " exists but is not a readable lock (10 bytes); remove it if no run uses " +
+                folder);
+}
+
+// Eight processes find the same stale lock at once: they take it one at a time, never two.
+TEST(RunLock, RacingTakersOfAStaleLockHoldItOneAtATime) {
+  TempFolder dir;
+  const std::string folder = dir.file("run");
+  fs::create_directories(folder);
+  pid_t dead = ::fork();
+  if (dead == 0) ::_exit(0);
+  ::waitpid(dead, nullptr, 0);
+  writeText(RunLock::lockPath(folder), json({{"pid", long(dead)},
+                                             {"host", lockHostName()},
+                                             {"started", "2026-01-01T00:00:00Z"},
+                                             {"commandLine", {"dead"}}})
+                                           .dump());
+  int go[2];
+  ASSERT_EQ(::pipe(go), 0);
+  const int takers = 8;
+  std::vector<pid_t> children;
+  for (int k = 0; k < takers; ++k) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      ::close(go[1]);
+      char c;
+      if (::read(go[0], &c, 1) < 0) ::_exit(9);  // all start together
+      std::ostringstream quiet;
+      try {
+        RunLock lock(folder, {"taker", std::to_string(k)}, &quiet);
+        // While holding: nobody else may be inside.
+        const std::string inside = folder + "/inside";
+        const int fd = ::open(inside.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
+        if (fd < 0) ::_exit(3);  // two holders at once
+        ::close(fd);
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        ::unlink(inside.c_str());
+        ::_exit(0);  // held it; _exit skips the destructor, so the lock is stale for the next
+      } catch (const RunLockBusy&) {
+        ::_exit(1);  // refused: someone held it
+      } catch (...) {
+        ::_exit(2);
+      }
+    }
+    children.push_back(pid);
+  }
+  ::close(go[0]);
+  ::close(go[1]);  // EOF: go
+  int held = 0, refused = 0, overlaps = 0, errors = 0;
+  for (pid_t pid : children) {
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    const int code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    held += code == 0, refused += code == 1, overlaps += code == 3;
+    errors += code != 0 && code != 1 && code != 3;
+  }
+  // Each holder _exits without releasing, so its lock is stale for the next: every taker either
+  // held it alone or was refused by a live holder.
+  EXPECT_GE(held, 1);
+  EXPECT_EQ(overlaps, 0);
+  EXPECT_EQ(errors, 0);
+  EXPECT_EQ(held + refused, takers);
+  recordFault("stale lock taken over by 8 racing processes", 1,
+              held >= 1 && overlaps == 0 && errors == 0 ? 1 : 0, overlaps);
+}
+
+TEST(RunLock, SubFoldersOfOneOutputFolderAreIndependent) {
+  TempFolder dir;
+  // Two rl runs in one OUT: OUT/pretrained-seed0 and OUT/baseline-seed0.
+  Holder first = Holder::start(dir.file("out/pretrained-seed0"));
+  bool ok = errorOf([&] { RunLock(dir.file("out/baseline-seed0"), {"second"}); }) == "(no error)";
+  EXPECT_TRUE(ok);
+  EXPECT_EQ(first.finish(), 0);
+  recordFault("two runs on different sub-runs of one output folder", 1, ok ? 1 : 0, 0);
+}
+
+TEST(RunLock, WaitForTakesTheFolderOnceItIsFree) {
+  TempFolder dir;
+  const std::string folder = dir.file("developed");
+  Holder first = Holder::start(folder);
+  std::ostringstream messages;
+  EXPECT_THROW(RunLock::waitFor(folder, {"impatient"}, 0.2, &messages, 0.05), RunLockBusy);
+  std::thread releaser([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    first.finish();
+  });
+  RunLock lock = RunLock::waitFor(folder, {"patient"}, 30, &messages, 0.05);
+  releaser.join();
+  EXPECT_TRUE(lock.held());
+  EXPECT_TRUE(contains(messages.str(), "waiting for " + folder + " (in use by pid "))
+      << messages.str();
+}
+
+}  // namespace
+}  // namespace perceptfoam

@@ -1,0 +1,160 @@
+// Two driver invocations on one output folder (the real binary, build/driver/driver): the second
+// is refused with an error naming the first while the first runs (held stopped by SIGSTOP once
+// its lock exists, so the overlap is certain), the first then finishes with the undisturbed
+// result; a driver killed with SIGKILL leaves a stale lock the next run takes over; rl runs of
+// two encoders share one OUT.
+#include <gtest/gtest.h>
+
+#include <sstream>
+
+#include "driver/pretrain.hpp"
+#include "driver/rl.hpp"
+#include "driver/run_lock.hpp"
+#include "tests/faults/fault_util.hpp"
+#include "tests/faults/stages.hpp"
+
+namespace perceptfoam {
+namespace {
+
+using namespace faults;
+
+class SameFolder : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    writeDataSet(dir_.file("train.h5"), waveDataSet(300));
+    json config = tinyPretrainConfig();
+    config["steps"] = 60;
+    pretrainConfig_ = writeJson(dir_.file("pretrain.json"), config);
+    std::ostringstream log;
+    runPretrain(
+        pretrainOptions(dir_.file("train.h5"), dir_.file("reference"), pretrainConfig_, log));
+  }
+  std::vector<std::string> pretrainArgs(const std::string& out) const {
+    return {"pretrain", "--data",   dir_.file("train.h5"), "--config", pretrainConfig_, "--out",
+            out,        "--no-plot"};
+  }
+  bool sameAsReference(const std::string& out) const {
+    return readText(out + "/loss.jsonl") == readText(dir_.file("reference/loss.jsonl")) &&
+           readText(out + "/encoder.json") == readText(dir_.file("reference/encoder.json"));
+  }
+  // Waits for `lock` to appear while `first` runs, then stops `first` (SIGSTOP). False if it
+  // ended (or 60 s passed) without ever taking the lock.
+  static bool stopOnceLocked(const Launched& first, const std::string& lock) {
+    const bool seen = waitUntil(
+        [&] {
+          if (fs::exists(lock)) return true;
+          siginfo_t info{};  // ended? (WNOWAIT: left for waitDriver to reap)
+          return ::waitid(P_PID, id_t(first.pid), &info, WEXITED | WNOHANG | WNOWAIT) == 0 &&
+                 info.si_pid == first.pid;
+        },
+        60);
+    if (!seen || !fs::exists(lock)) return false;
+    ::kill(first.pid, SIGSTOP);
+    return true;
+  }
+
+  TempFolder dir_;
+  std::string pretrainConfig_;
+};
+
+TEST_F(SameFolder, SecondPretrainIsRefusedNamingTheFirstWhichEndsUndisturbed) {
+  const std::string out = dir_.file("run");
+  const Launched first = launchDriver(pretrainArgs(out), dir_.file("first.log"));
+  ASSERT_TRUE(stopOnceLocked(first, RunLock::lockPath(out))) << readText(first.output);
+  const DriverResult second = runDriver(pretrainArgs(out), dir_.file("second.log"));
+  ::kill(first.pid, SIGCONT);
+  const int firstCode = waitDriver(first);
+  const bool refused =
+      second.exitCode == 1 &&
+      contains(second.output, "driver: " + out + " is in use by pid " + std::to_string(first.pid) +
+                                  " on host " + lockHostName() + " since ") &&
+      contains(second.output, " pretrain --data " + dir_.file("train.h5")) &&
+      contains(second.output, "wait for it or remove " + RunLock::lockPath(out));
+  const bool same = firstCode == 0 && sameAsReference(out) && !fs::exists(RunLock::lockPath(out));
+  EXPECT_TRUE(refused) << second.exitCode << ": " << second.output;
+  EXPECT_TRUE(same) << firstCode << ": " << readText(first.output);
+  recordFault("second driver on a folder in use (pretrain)", 1, refused && same ? 1 : 0,
+              same ? 0 : 1);
+}
+
+TEST_F(SameFolder, LockOfAKilledDriverIsTakenOverByTheNextRun) {
+  const std::string out = dir_.file("run");
+  const Launched first = launchDriver(pretrainArgs(out), dir_.file("first.log"));
+  ASSERT_TRUE(stopOnceLocked(first, RunLock::lockPath(out))) << readText(first.output);
+  ::kill(first.pid, SIGKILL);
+  waitDriver(first);
+  ASSERT_TRUE(fs::exists(RunLock::lockPath(out)));  // left behind
+  std::vector<std::string> args = pretrainArgs(out);
+  if (fs::exists(out + "/checkpoint.json")) args.push_back("--resume");
+  const DriverResult next = runDriver(args, dir_.file("next.log"));
+  const bool took = next.exitCode == 0 &&
+                    contains(next.output, "taking over the stale lock " + RunLock::lockPath(out) +
+                                              " of pid " + std::to_string(first.pid)) &&
+                    contains(next.output, "(no process " + std::to_string(first.pid));
+  const bool same = sameAsReference(out) && !fs::exists(RunLock::lockPath(out));
+  EXPECT_TRUE(took) << next.exitCode << ": " << next.output;
+  EXPECT_TRUE(same);
+  recordFault("driver killed (SIGKILL), its lock left behind (pretrain)", 1, took && same ? 1 : 0,
+              same ? 0 : 1);
+}
+
+class SameRlFolder : public SameFolder {
+ protected:
+  std::vector<std::string> rlArgs(const std::string& out, const std::string& encoder) const {
+    return {"rl",      "--environment", "synthetic", "--preset", "reduced", "--config",
+            rlConfig_, "--encoder",     encoder,     "--out",    out,       "--no-plot"};
+  }
+  void SetUp() override {
+    rlConfig_ = writeJson(dir_.file("rl.json"), tinyRlConfig());
+    std::ostringstream log;
+    RlOptions o = syntheticRl(dir_.file("rl-reference"), rlConfig_, log);
+    o.encoders = {"baseline", "random"};
+    runRl(o);
+  }
+  std::string rlConfig_;
+};
+
+// The same rl run (encoder and seed) twice on one OUT: the run folder OUT/baseline-seed0 is the
+// unit of work, so the second must be refused while the first holds it.
+TEST_F(SameRlFolder, SecondRlOnTheSameRunFolderIsRefusedNamingTheFirst) {
+  const std::string out = dir_.file("rl");
+  const std::string lock = RunLock::lockPath(out + "/baseline-seed0");
+  const Launched first = launchDriver(rlArgs(out, "baseline"), dir_.file("first.log"));
+  const bool locked = stopOnceLocked(first, lock);
+  EXPECT_TRUE(locked) << "rl never locked " << out + "/baseline-seed0"
+                      << " (driver/rl.cpp: RunLock per run folder, see docs/faults.md)";
+  const DriverResult second = runDriver(rlArgs(out, "baseline"), dir_.file("second.log"));
+  if (locked) ::kill(first.pid, SIGCONT);
+  const int firstCode = waitDriver(first);
+  const bool refused =
+      second.exitCode == 1 && contains(second.output, out + "/baseline-seed0 is in use by pid " +
+                                                          std::to_string(first.pid));
+  const bool same = firstCode == 0 && curveOf(out + "/baseline-seed0") ==
+                                          curveOf(dir_.file("rl-reference/baseline-seed0"));
+  EXPECT_TRUE(refused) << second.exitCode << ": " << second.output;
+  EXPECT_TRUE(same) << firstCode << ": " << readText(first.output);
+  recordFault("second driver on a run folder in use (rl)", 1, locked && refused && same ? 1 : 0,
+              same ? 0 : 1);
+}
+
+// Two encoders in one OUT at once (OUT/baseline-seed0 and OUT/random-seed0): both finish with the
+// results of runs made alone.
+TEST_F(SameRlFolder, RlRunsOfTwoEncodersShareOneOutputFolder) {
+  const std::string out = dir_.file("rl");
+  const Launched first = launchDriver(rlArgs(out, "baseline"), dir_.file("first.log"));
+  // Overlap them: the second starts once the first has made OUT/developed.
+  const bool started = waitUntil([&] { return fs::exists(out + "/developed/developed.json"); }, 60);
+  EXPECT_TRUE(started) << readText(first.output);
+  const DriverResult second = runDriver(rlArgs(out, "random"), dir_.file("second.log"));
+  const int firstCode = waitDriver(first);
+  const bool same =
+      firstCode == 0 && second.exitCode == 0 &&
+      curveOf(out + "/baseline-seed0") == curveOf(dir_.file("rl-reference/baseline-seed0")) &&
+      curveOf(out + "/random-seed0") == curveOf(dir_.file("rl-reference/random-seed0"));
+  EXPECT_TRUE(same) << readText(first.output) << "\n" << second.output;
+  recordFault("rl runs of two encoders in one output folder at once", 1, same ? 1 : 0,
+              same ? 0 : 1);
+}
+
+}  // namespace
+}  // namespace perceptfoam

@@ -9,6 +9,8 @@ add_library(driver_core STATIC
   file_util.cpp
   sample_file.cpp
   process.cpp
+  executor.cpp
+  run_lock.cpp
   dataset.cpp
   manifest.cpp
   move_command.cpp

@@ -10,6 +10,7 @@
 #include "driver/case_writer.hpp"
 #include "driver/dataset.hpp"
 #include "driver/manifest.hpp"
+#include "driver/run_lock.hpp"
 #include "driver/sample_file.hpp"
 #include "driver/simulate.hpp"
 
@@ -76,8 +77,8 @@ std::vector<DataSetSpec> dataSetSpecs(const DataSetPlan& plan,
 
 namespace {
 
-// Runs (or resumes) one set's case and writes its data file without the transient.
-fs::path makeDataSet(const DataSetSpec& spec, const DataSetRunOptions& options) {
+// The set's case folder: written if absent, refused if it holds another config.
+fs::path prepareCase(const DataSetSpec& spec, const DataSetRunOptions& options) {
   const fs::path caseDir = options.outDir / spec.name;
   const nlohmann::json wanted = toJson(spec.config);
   if (fs::exists(caseDir / "perceptfoam.json")) {
@@ -95,12 +96,50 @@ fs::path makeDataSet(const DataSetSpec& spec, const DataSetRunOptions& options) 
   } else {
     writeCase(spec.config, caseDir, defaultCaseWriterOptions());
   }
+  return caseDir;
+}
+
+// Appends one line to OUT/events.jsonl (restarts after solver failures).
+void logEvent(const fs::path& outDir, const nlohmann::json& event) {
+  static std::mutex mutex;
+  const std::lock_guard<std::mutex> lock(mutex);
+  std::ofstream out(outDir / "events.jsonl", std::ios::app);
+  out << event.dump() << "\n";
+}
+
+// Runs (or resumes) one set's case and writes its data file without the transient. `started`:
+// its solver, already submitted with the others (a job array), or null.
+fs::path makeDataSet(const DataSetSpec& spec, const DataSetRunOptions& options,
+                     std::shared_ptr<SolverJob> started) {
+  const fs::path caseDir = prepareCase(spec, options);
+  const nlohmann::json wanted = toJson(spec.config);
 
   SimulateOptions simulate;
   simulate.label = spec.name;
   simulate.run.stallTimeout = options.stallTimeout;
+  simulate.run.executor = options.executor;
   simulate.commandLine = options.commandLine;
-  simulateCase(caseDir, simulate);
+  simulate.startedSolver = std::move(started);
+  for (int attempt = 0;; ++attempt) {
+    try {
+      simulateCase(caseDir, simulate);
+      break;
+    } catch (const SolverDiverged&) {
+      throw;  // a restart from the same fields would diverge the same way
+    } catch (const SolverError& e) {
+      if (attempt >= options.retries) throw;
+      const double restart = latestWrittenTime(caseDir);
+      std::cerr << "dataset: " << spec.name << ": " << e.what() << "\ndataset: " << spec.name
+                << ": restarting the solver from t = " << restart << " (retry " << attempt + 1
+                << " of " << options.retries << ")" << std::endl;
+      logEvent(options.outDir, {{"event", "solver_restarted"},
+                                {"set", spec.name},
+                                {"restart_time", restart},
+                                {"retry", attempt + 1},
+                                {"error", std::string(e.what()).substr(0, 2000)}});
+      simulate.startedSolver.reset();
+    }
+  }
 
   MergedSamples merged = readMergedSamples((caseDir / "postProcessing" / "agentTaps").string());
   std::vector<Sample> kept;
@@ -116,12 +155,41 @@ fs::path makeDataSet(const DataSetSpec& spec, const DataSetRunOptions& options) 
                          {"samples", kept.size()},
                          {"case", fs::absolute(caseDir).string()}};
   manifest["derived"] = description.at("derived");
+  manifest["executor"] = toJson(options.executor);
   const fs::path dataFile = options.outDir / (spec.name + ".h5");
   writeDataSet(dataFile.string(), kept, manifest);
   writeJsonAtomically(dataFile.string() + ".manifest.json", manifest);
   std::cerr << "dataset: wrote " << dataFile.string() << " (" << kept.size() << " samples after "
             << spec.transient << " units of transient)" << std::endl;
   return dataFile;
+}
+
+// SLURM: every unfinished set's solver in one job array (meshing runs here first, on the node
+// the driver runs on). Sets already simulated to their end get no task.
+std::vector<std::shared_ptr<SolverJob>> submitArray(const std::vector<DataSetSpec>& specs,
+                                                    const DataSetRunOptions& options) {
+  std::vector<std::shared_ptr<SolverJob>> started(specs.size());
+  std::vector<JobSpec> jobs;
+  std::vector<size_t> which;
+  SolverRunOptions run;
+  run.executor = options.executor;
+  for (size_t i = 0; i < specs.size(); ++i) {
+    const fs::path caseDir = prepareCase(specs[i], options);
+    meshCase(caseDir);
+    if (latestWrittenTime(caseDir) >= specs[i].config.endTime - 1e-9) continue;
+    jobs.push_back(solverJobSpec(caseDir, run));
+    which.push_back(i);
+  }
+  if (jobs.empty()) return started;
+  ExecutorConfig executor = options.executor;
+  if (executor.maxParallel == 0 && options.jobs > 0) executor.maxParallel = options.jobs;
+  std::vector<std::unique_ptr<SolverJob>> submitted = makeExecutor(executor)->startAll(jobs);
+  for (size_t k = 0; k < which.size(); ++k) {
+    std::cerr << "dataset: " << specs[which[k]].name << ": " << submitted[k]->describe()
+              << std::endl;
+    started[which[k]] = std::move(submitted[k]);
+  }
+  return started;
 }
 
 }  // namespace
@@ -131,11 +199,17 @@ std::vector<fs::path> makeDataSets(const std::vector<DataSetSpec>& specs,
   fs::create_directories(options.outDir);
   std::vector<fs::path> files(specs.size());
   std::vector<std::string> errors(specs.size());
+  std::vector<RunLock> locks;  // one invocation per set: OUT/<set>
+  for (const DataSetSpec& spec : specs)
+    locks.emplace_back((options.outDir / spec.name).string(), options.commandLine);
+  const bool slurm = options.executor.kind == "slurm";
+  std::vector<std::shared_ptr<SolverJob>> started(specs.size());
+  if (slurm) started = submitArray(specs, options);
   std::atomic<std::size_t> next{0};
   auto worker = [&]() {
     for (std::size_t i = next++; i < specs.size(); i = next++) {
       try {
-        files[i] = makeDataSet(specs[i], options);
+        files[i] = makeDataSet(specs[i], options, started[i]);
       } catch (const std::exception& e) {
         errors[i] = specs[i].name + ": " + e.what();
         std::cerr << "dataset: " << errors[i] << std::endl;
@@ -143,7 +217,9 @@ std::vector<fs::path> makeDataSets(const std::vector<DataSetSpec>& specs,
     }
   };
   std::vector<std::thread> workers;
-  for (int j = 0; j < std::max(1, options.jobs); ++j) workers.emplace_back(worker);
+  // On SLURM the cluster runs the solvers: the driver watches every set at once.
+  const int watchers = slurm ? int(specs.size()) : std::max(1, options.jobs);
+  for (int j = 0; j < watchers; ++j) workers.emplace_back(worker);
   for (std::thread& w : workers) w.join();
   std::string failed;
   for (const std::string& e : errors) {

@@ -9,7 +9,8 @@
 //
 // Each set is one case folder OUT/<set>/ (resumable: run the same command again after a kill)
 // and one data file OUT/<set>.h5 holding the samples after the developed-flow transient, with a
-// manifest. Sets run side by side with --jobs N, one serial solver per core.
+// manifest. Sets run side by side with --jobs N, one serial solver per core, or, with the slurm
+// executor, as one job array (task i = set i) whose tasks the driver watches from the login node.
 #pragma once
 
 #include <filesystem>
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "driver/config.hpp"
+#include "driver/executor.hpp"
 
 namespace perceptfoam {
 
@@ -48,8 +50,12 @@ std::vector<DataSetSpec> dataSetSpecs(const DataSetPlan& plan,
 
 struct DataSetRunOptions {
   std::filesystem::path outDir;
-  int jobs = 1;
+  int jobs = 1;  // local: sets side by side; slurm: the job array's limit (0 = all at once)
   double stallTimeout = 600;
+  // A solver that dies, hangs or is cancelled is restarted from the case's last written time
+  // this many times (the merged samples have no gap either way), then the set fails.
+  int retries = 2;
+  ExecutorConfig executor;
   std::vector<std::string> commandLine;
 };
 

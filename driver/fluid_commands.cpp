@@ -79,8 +79,9 @@ void addDataSetCommand(CLI::App& app, const CommandLine& commandLine) {
   struct Options {
     std::vector<std::string> sets{"all"};
     std::string preset = "reduced", mesh = "small", out;
-    int jobs = 1;
+    int jobs = 1, retries = 2;
     double stallTimeout = 600;
+    std::string executor = "local";
   };
   auto options = std::make_shared<Options>();
   CLI::App* command = app.add_subcommand(
@@ -99,6 +100,13 @@ void addDataSetCommand(CLI::App& app, const CommandLine& commandLine) {
       ->add_option("--stall-timeout", options->stallTimeout,
                    "Wall seconds without a new sample before a solver counts as hung")
       ->check(CLI::PositiveNumber);
+  command
+      ->add_option("--retries", options->retries,
+                   "Restarts of a failed solver from its last written time before a set fails")
+      ->check(CLI::Range(0, 100));
+  command->add_option("--executor", options->executor,
+                      "Where the solvers run: local (default), slurm (one job array), or a JSON "
+                      "file of an executor section (docs/cluster.md)");
   command->callback([options, commandLine]() {
     DataSetPlan plan = dataSetPlan(options->preset);
     plan.mesh = options->mesh;
@@ -106,6 +114,8 @@ void addDataSetCommand(CLI::App& app, const CommandLine& commandLine) {
     run.outDir = options->out;
     run.jobs = options->jobs;
     run.stallTimeout = options->stallTimeout;
+    run.retries = options->retries;
+    run.executor = executorFromOption(options->executor);
     run.commandLine = commandLine;
     makeDataSets(dataSetSpecs(plan, options->sets), run);
   });

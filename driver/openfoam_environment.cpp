@@ -80,6 +80,27 @@ double latestWrittenTime(const fs::path& caseDir) {
   return latest;
 }
 
+std::optional<std::string> divergenceIn(const Sample& sample) {
+  auto bad = [](double v, double limit) { return !std::isfinite(v) || std::abs(v) > limit; };
+  const std::string at = " at t = " + formatNumber(sample.time);
+  if (bad(sample.agentCd, 100)) return "agent Cd = " + formatNumber(sample.agentCd) + at;
+  if (bad(sample.agentCl, 100)) return "agent Cl = " + formatNumber(sample.agentCl) + at;
+  if (bad(sample.obstacleCd, 100)) return "obstacle Cd = " + formatNumber(sample.obstacleCd) + at;
+  if (bad(sample.obstacleCl, 100)) return "obstacle Cl = " + formatNumber(sample.obstacleCl) + at;
+  for (size_t i = 0; i < sample.p.size(); ++i)
+    if (bad(sample.p[i], 1000))
+      return "tap " + std::to_string(i) + " pressure = " + formatNumber(sample.p[i]) + at;
+  return std::nullopt;
+}
+
+std::optional<std::string> floatingPointExceptionIn(const fs::path& solverLog) {
+  const std::string tail = tailOfFile(solverLog.string(), 60);
+  if (tail.find("Floating point exception") == std::string::npos &&
+      tail.find("sigFpe") == std::string::npos)
+    return std::nullopt;
+  return tail;
+}
+
 std::optional<std::string> samplerLoadFailure(const fs::path& solverLog) {
   const std::string tail = tailOfFile(solverLog.string(), 80);
   if (tail.find("while loading function object") == std::string::npos) return std::nullopt;
@@ -91,12 +112,13 @@ void meshCase(const fs::path& caseDir) {
   runInCase(caseDir, "./Allrun mesh", "log.Allrun.mesh");
 }
 
-std::unique_ptr<ChildProcess> startSolver(const fs::path& caseDir,
-                                          const SolverRunOptions& options) {
-  const fs::path log = caseDir / options.logName;
-  return std::make_unique<ChildProcess>(
-      ChildProcess::start({"/bin/sh", "-c", ". ./caseEnvironment && exec overPimpleDyMFoam"},
-                          caseDir.string(), {}, log.string()));
+JobSpec solverJobSpec(const fs::path& caseDir, const SolverRunOptions& options) {
+  return {caseDir, ". ./caseEnvironment && exec overPimpleDyMFoam", caseDir / options.logName,
+          caseDir.filename().string()};
+}
+
+std::unique_ptr<SolverJob> startSolver(const fs::path& caseDir, const SolverRunOptions& options) {
+  return makeExecutor(options.executor)->start(solverJobSpec(caseDir, options));
 }
 
 OpenFoamEnvironment::OpenFoamEnvironment(fs::path caseDir, SolverRunOptions options)
@@ -229,7 +251,14 @@ std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
   while (true) {
     std::vector<Sample> fresh = tail_->poll();
     if (!fresh.empty()) lastProgress = Clock::now();
-    for (Sample& sample : fresh) samples.push_back(std::move(sample));
+    for (Sample& sample : fresh) {
+      if (const std::optional<std::string> blowUp = divergenceIn(sample)) {
+        close();
+        throw SolverDiverged("the flow in " + caseDir_.string() + " diverged: " + *blowUp +
+                             "; a smaller time step (maxCourant, deltaT) is the usual cure");
+      }
+      samples.push_back(std::move(sample));
+    }
     if (tail_->lastIndex() && *tail_->lastIndex() >= untilIndex) break;
     if (!tail_->lastIndex() && secondsSince(lastCheck) > 0.5) {
       lastCheck = Clock::now();
@@ -242,12 +271,22 @@ std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
       }
     }
     const ProcessStatus status = solver_->poll();
+    // A job still waiting in a cluster's queue is not hung: its stall time starts at its start.
+    if (status.running() && !solver_->started()) lastProgress = Clock::now();
     if (!status.running()) {
       // It may have written the last samples just before it stopped (a saved state).
       for (Sample& sample : tail_->poll()) samples.push_back(std::move(sample));
       if (tail_->lastIndex() && *tail_->lastIndex() >= untilIndex) break;
       const fs::path log = caseDir_ / options_.logName;
       solver_.reset();
+      if (const std::optional<std::string> fpe = floatingPointExceptionIn(log))
+        throw SolverDiverged("the flow in " + caseDir_.string() +
+                             " diverged: the solver stopped on a floating-point exception before "
+                             "t = " +
+                             formatNumber(untilTime) +
+                             "; a smaller time step (maxCourant, deltaT) is the usual cure; "
+                             "last lines of " +
+                             log.string() + ":\n" + *fpe);
       throw SolverError("solver in " + caseDir_.string() + " " + status.describe() +
                         " before t = " + formatNumber(untilTime) + "; last lines of " +
                         log.string() + ":\n" + tailOfFile(log.string(), 30));

@@ -17,6 +17,7 @@
 
 #include "driver/command_file.hpp"
 #include "driver/environment.hpp"
+#include "driver/executor.hpp"
 #include "driver/process.hpp"
 #include "driver/sample_file.hpp"
 
@@ -28,10 +29,25 @@ class SolverError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// A solver whose flow blew up (non-finite or absurd forces or pressures in its samples, or a
+// floating-point exception). Retrying from the same state would repeat it exactly, so callers
+// stop with this message rather than retry; the usual cure is a smaller time step (maxCourant).
+class SolverDiverged : public SolverError {
+ public:
+  using SolverError::SolverError;
+};
+
+// "agent Cd = nan at t = 3.1" when a sample shows a diverged flow: a non-finite value, |Cd| or
+// |Cl| above 100, or a tap pressure above 1000 in magnitude (kinematic, U = D = 1: O(1) values).
+std::optional<std::string> divergenceIn(const Sample& sample);
+// The solver log's tail when it shows a floating-point exception (OpenFOAM's sigFpe trap).
+std::optional<std::string> floatingPointExceptionIn(const std::filesystem::path& solverLog);
+
 struct SolverRunOptions {
   double stallTimeout = 300.0;  // wall seconds without a new sample before "hung"
   std::string logName = "log.overPimpleDyMFoam";
   std::string sampleFunction = "agentTaps";  // the pressureTaps function object's name
+  ExecutorConfig executor;                   // where the solver runs (local process, SLURM job)
 };
 
 // Meshes the case if it has no mesh yet (Allrun mesh). Throws SolverError with the log's tail.
@@ -51,10 +67,12 @@ std::vector<TimeFolder> timeFolders(const std::filesystem::path& dir);
 // Latest written time of a case (0 when none), i.e. where a restart continues.
 double latestWrittenTime(const std::filesystem::path& caseDir);
 
-// Starts overPimpleDyMFoam in the case (continuing from its latest written time), with the
-// case's runtime environment; output appended to the log.
-std::unique_ptr<ChildProcess> startSolver(const std::filesystem::path& caseDir,
-                                          const SolverRunOptions& options);
+// The solver run of a case: overPimpleDyMFoam (continuing from the latest written time) with the
+// case's runtime environment, output appended to the log.
+JobSpec solverJobSpec(const std::filesystem::path& caseDir, const SolverRunOptions& options);
+// Starts it through the options' executor.
+std::unique_ptr<SolverJob> startSolver(const std::filesystem::path& caseDir,
+                                       const SolverRunOptions& options);
 
 // OpenFOAM only warns when a function object cannot be constructed and runs on without it. The
 // samples are the point of a run, so the driver treats that warning in the solver log as fatal:
@@ -95,8 +113,10 @@ class OpenFoamEnvironment : public FluidEnvironment {
   // Number of solver starts (reset, restoreState, the restart after each saved state).
   int solverStarts() const { return solverStarts_; }
 
-  // Process id of the running solver (-1 when none), for fault-injection tests.
+  // Process id of the running solver (-1 when none or not local), for fault-injection tests.
   int solverPid() const { return solver_ ? solver_->pid() : -1; }
+  // "pid 123" / "SLURM job 45" of the running solver ("" when none).
+  std::string solverJob() const { return solver_ ? solver_->describe() : ""; }
 
   // Wall seconds spent waiting for the solver in step() (the rest is the caller's).
   double solverWaitSeconds() const { return solverWaitSeconds_; }
@@ -115,7 +135,7 @@ class OpenFoamEnvironment : public FluidEnvironment {
   std::filesystem::path caseDir_;
   SolverRunOptions options_;
   CaseInfo info_;
-  std::unique_ptr<ChildProcess> solver_;
+  std::unique_ptr<SolverJob> solver_;
   std::unique_ptr<SampleTail> tail_;
   std::unique_ptr<CommandFileWriter> commands_;
   double time_ = 0.0;

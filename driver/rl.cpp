@@ -14,6 +14,7 @@
 #include "driver/file_util.hpp"
 #include "driver/manifest.hpp"
 #include "driver/openfoam_environment.hpp"
+#include "driver/run_lock.hpp"
 #include "driver/synthetic_environment.hpp"
 #include "driver/training_common.hpp"
 #include "learning/ppo.h"
@@ -258,11 +259,11 @@ EnvState envStateFromJson(const json& j, int window) {
   return s;
 }
 
-std::unique_ptr<FluidEnvironment> makeEnvironment(const std::string& kind, const fs::path& dir,
-                                                  double stallTimeout) {
-  if (kind == "synthetic") return std::make_unique<SyntheticEnvironment>(dir);
+std::unique_ptr<FluidEnvironment> makeEnvironment(const RlOptions& o, const fs::path& dir) {
+  if (o.environment == "synthetic") return std::make_unique<SyntheticEnvironment>(dir);
   SolverRunOptions solver;
-  solver.stallTimeout = stallTimeout;
+  solver.stallTimeout = o.stallTimeout;
+  solver.executor = o.executor;
   auto env = std::make_unique<OpenFoamEnvironment>(dir, solver);
   env->setKeptSavedStates(1);
   return env;
@@ -287,6 +288,7 @@ json developedKey(const RlConfig& c, const std::string& environment) {
 Developed prepareDeveloped(const RlConfig& c, const RlOptions& o, std::ostream& progress) {
   Developed d;
   d.dir = fs::path(o.out) / "developed";
+  const RunLock lock = RunLock::waitFor(d.dir.string(), o.commandLine, 7 * 86400, &progress);
   const fs::path stateFile = d.dir / "developed.json";
   const json key = developedKey(c, o.environment);
   if (fs::exists(stateFile)) {
@@ -313,8 +315,7 @@ Developed prepareDeveloped(const RlConfig& c, const RlOptions& o, std::ostream& 
     cc.agent.waitForCommands = true;
     writeCase(cc, caseDir, defaultCaseWriterOptions());
   }
-  const std::unique_ptr<FluidEnvironment> env =
-      makeEnvironment(o.environment, caseDir, o.stallTimeout);
+  const std::unique_ptr<FluidEnvironment> env = makeEnvironment(o, caseDir);
   env->reset();
   d.frames.window = c.window;
   // In pieces of at most 10 units, to show progress; the last one ends with a saved state.
@@ -388,7 +389,7 @@ class RlRun {
     json weights;
     if (!o_.weights.empty()) {
       weights = learning::read_json_file(o_.weights);
-      arch = learning::PerceptionConfig::from_json(weights.at("meta").at("architecture"));
+      arch = learning::architecture_of(weights, o_.weights);
       learning::PerceptionNet<float> file(arch);
       learning::load_net_json(weights, file, o_.weights);  // checks the file, reads its statistics
       standardisation = file.encoder.standardisation;
@@ -403,6 +404,7 @@ class RlRun {
 
   RlRunResult run() {
     Stopwatch wall;
+    const RunLock lock(dir_.string(), o_.commandLine, &progress_);
     const fs::path checkpoint = dir_ / "checkpoint.json";
     const fs::path previous = dir_ / "checkpoint.prev.json";
     std::vector<EnvState> states;
@@ -413,13 +415,13 @@ class RlRun {
                             "continue it, or choose another --out");
       states = loadCheckpoint(checkpoint, previous);
     } else {
-      fs::remove_all(dir_);
-      fs::create_directories(dir_);
+      removeFolderContents(dir_.string());
       json manifest = makeManifest(c_.toJson(), seed_, o_.commandLine);
       manifest["encoder"] = encoder_;
       manifest["weights"] = o_.weights;
       manifest["environment"] = o_.environment;
       manifest["envs"] = o_.envs;
+      manifest["executor"] = toJson(o_.executor);
       manifest["developed"] = {{"dir", developed_.dir.string()}, {"time", developed_.time}};
       writeJsonAtomically((dir_ / "manifest.json").string(), manifest);
       for (int i = 0; i < o_.envs; ++i) {
@@ -432,7 +434,7 @@ class RlRun {
     }
     envs_.clear();
     for (int i = 0; i < o_.envs && done_ < c_.episodes; ++i) {
-      envs_.push_back(makeEnvironment(o_.environment, envDir(i), o_.stallTimeout));
+      envs_.push_back(makeEnvironment(o_, envDir(i)));
       envs_.back()->restoreState(states[size_t(i)].time);
     }
 
@@ -471,6 +473,7 @@ class RlRun {
       for (int i = 0; i < count; ++i)
         if (isSnapshotEpisode(first + i + 1)) saveSnapshot(i, first + i + 1, states[size_t(i)]);
       // Checkpoint first, then the logs: a resume rewrites the logs of the checkpointed round.
+      wallAtCheckpoint_ = wallBefore_ + wall.seconds();
       writeCheckpoint(checkpoint, previous, states, logLines, trajectoryLines);
       for (const json& line : logLines) appendJsonLine((dir_ / "log.jsonl").string(), line);
       for (const json& line : trajectoryLines)
@@ -489,7 +492,8 @@ class RlRun {
     }
     RlRunResult result;
     result.encoder = encoder_, result.seed = seed_;
-    result.wallSeconds = wall.seconds();
+    // Both over the whole run, earlier invocations (before a resume) included.
+    result.wallSeconds = wallBefore_ + wall.seconds();
     result.learnerSeconds = learnerSeconds_;
     for (const json& line : readJsonLines((dir_ / "log.jsonl").string()))
       result.meanCd.push_back(line.at("mean_cd").get<double>());
@@ -542,6 +546,8 @@ class RlRun {
       try {
         runEpisode(i, first + i + 1, std, states[size_t(i)], records[size_t(i)],
                    trajectories[size_t(i)]);
+      } catch (const SolverDiverged& error) {
+        errors[size_t(i)] = error.what();  // not redone: the same state diverges the same way
       } catch (const SolverError& error) {
         errors[size_t(i)] = error.what();
         solverFailed[size_t(i)] = 1;
@@ -687,30 +693,20 @@ class RlRun {
               {"envs_count", o_.envs},
               {"episodes_done", done_},
               {"learner_seconds", learnerSeconds_},
+              {"wall_seconds", wallAtCheckpoint_},
               {"envs", envs},
               {"update_rng", learning::rng_to_json(updateRng_)},
               {"last_log", logLines},
               {"last_trajectory", trajectoryLines}};
     if (encoder_ != "random") j["agent"] = agent_->state_to_json();
     // Rotation: the previous checkpoint stays until the new one is completely on disk.
-    if (fs::exists(path)) fs::rename(path, previous);
-    writeJsonAtomically(path.string(), j);
+    writeCheckpointFile(path.string(), previous.string(), j);
   }
 
   std::vector<EnvState> loadCheckpoint(const fs::path& path, const fs::path& previous) {
-    json j;
-    std::string used = path.string();
-    try {
-      j = readJsonFile(path.string());
-      if (j.value("format", "") != kCheckpointFormat)
-        throw std::runtime_error(path.string() + ": not an rl checkpoint");
-    } catch (const std::exception& error) {
-      if (!fs::exists(previous)) throw TrainingError(error.what());
-      progress_ << "rl: " << error.what() << "; using the previous checkpoint " << previous.string()
-                << std::endl;
-      j = readJsonFile(previous.string());
-      used = previous.string();
-    }
+    std::string used;
+    const json j = loadCheckpointWithFallback(path.string(), previous.string(), kCheckpointFormat,
+                                              "rl", progress_, used);
     if (j.at("config") != c_.toJson())
       throw TrainingError(used + " was written with another config: " + j.at("config").dump() +
                           "; resume with the same --preset/--config/--episodes");
@@ -721,6 +717,7 @@ class RlRun {
                           " envs; resume with the same --encoder/--seed/--envs");
     done_ = j.at("episodes_done").get<int>();
     learnerSeconds_ = j.at("learner_seconds").get<double>();
+    wallBefore_ = j.value("wall_seconds", 0.0);  // absent in checkpoints of before 2026-12-15
     learning::rng_from_json(j.at("update_rng"), updateRng_);
     if (encoder_ != "random") agent_->state_from_json(j.at("agent"), used);
     std::vector<EnvState> states;
@@ -769,6 +766,8 @@ class RlRun {
   std::vector<std::unique_ptr<FluidEnvironment>> envs_;
   int done_ = 0;
   double learnerSeconds_ = 0;
+  double wallBefore_ = 0;        // wall seconds of the run before this invocation (resumed)
+  double wallAtCheckpoint_ = 0;  // the run's wall seconds when the last checkpoint was written
 };
 
 }  // namespace
@@ -809,7 +808,9 @@ RlResult runRl(const RlOptions& options) {
     }
   }
 
-  // Summary over every run folder in OUT (also those of earlier invocations).
+  // Summary over every run folder in OUT (also those of earlier invocations), under OUT's lock:
+  // invocations of other encoders or seeds on the same OUT write it too.
+  const RunLock summaryLock = RunLock::waitFor(options.out, options.commandLine, 3600, &progress);
   const int tail = std::max(1, config.episodes / 5);
   json byEncoder = json::object();
   double wall = 0, learner = 0;

@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "driver/environment.hpp"
+#include "driver/executor.hpp"
 
 namespace perceptfoam {
 
@@ -94,6 +95,7 @@ struct RlOptions {
   bool resume = false;
   std::string environment = "openfoam";  // openfoam | synthetic
   double stallTimeout = 600;
+  ExecutorConfig executor;  // where the solvers run: local processes or one SLURM job each
   bool plot = true;
   int stopAfterEpisode = 0;  // testing aid: stop as if killed after this episode
   std::vector<std::string> commandLine;

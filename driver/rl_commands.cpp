@@ -11,6 +11,7 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
   struct Options {
     RlOptions run;
     bool helpConfig = false, noPlot = false;
+    std::string executor = "local";
   };
   auto options = std::make_shared<Options>();
   CLI::App* command = app.add_subcommand(
@@ -45,6 +46,9 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
       ->add_option("--stall-timeout", options->run.stallTimeout,
                    "Wall seconds without a new sample before a solver counts as hung")
       ->check(CLI::PositiveNumber);
+  command->add_option("--executor", options->executor,
+                      "Where the solvers run: local (default), slurm (one job per environment), "
+                      "or a JSON file of an executor section (docs/cluster.md)");
   command->add_option("--stop-after-episode", options->run.stopAfterEpisode,
                       "Testing aid: stop after this episode as if killed");
   command->add_flag("--no-plot", options->noPlot, "Do not make the figures");
@@ -58,6 +62,7 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
     options->run.seedGiven = command->count("--seed") > 0;
     options->run.commandLine = commandLine;
     options->run.plot = !options->noPlot;
+    options->run.executor = executorFromOption(options->executor);
     runRl(options->run);
   });
 }

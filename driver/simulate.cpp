@@ -88,12 +88,20 @@ void runToEnd(const fs::path& caseDir, const SimulateOptions& options, const Cas
   SampleTail tail((caseDir / "postProcessing" / options.run.sampleFunction).string());
   tail.poll();  // samples of earlier runs: progress counts this run's
   const std::optional<long long> firstIndex = tail.lastIndex();
-  std::unique_ptr<ChildProcess> solver = startSolver(caseDir, options.run);
+  std::shared_ptr<SolverJob> solver = options.startedSolver;
+  if (!solver) solver = startSolver(caseDir, options.run);
   Clock::time_point lastSample = Clock::now();
   double simTime = restartTime;
   const fs::path log = caseDir / options.run.logName;
   while (true) {
     const std::vector<Sample> fresh = tail.poll();
+    for (const Sample& sample : fresh) {
+      if (const std::optional<std::string> blowUp = divergenceIn(sample)) {
+        solver->terminate();
+        throw SolverDiverged("the flow in " + caseDir.string() + " diverged: " + *blowUp +
+                             "; a smaller time step (maxCourant, deltaT) is the usual cure");
+      }
+    }
     if (!fresh.empty()) {
       lastSample = Clock::now();
       simTime = fresh.back().time;
@@ -109,9 +117,16 @@ void runToEnd(const fs::path& caseDir, const SimulateOptions& options, const Cas
       }
     }
     const ProcessStatus status = solver->poll();
+    if (status.running() && !solver->started()) lastSample = Clock::now();  // queued, not hung
     if (!status.running()) {
       sampleCount += tail.poll().size();
       if (status.succeeded()) return;
+      if (const std::optional<std::string> fpe = floatingPointExceptionIn(log))
+        throw SolverDiverged("the flow in " + caseDir.string() +
+                             " diverged: the solver stopped on a floating-point exception at t = " +
+                             formatNumber(simTime) +
+                             "; a smaller time step (maxCourant, deltaT) is the usual cure; " +
+                             "last lines of " + log.string() + ":\n" + *fpe);
       throw SolverError("solver in " + caseDir.string() + " " + status.describe() +
                         " at t = " + formatNumber(simTime) + "; last lines of " + log.string() +
                         ":\n" + tailOfFile(log.string(), 30));

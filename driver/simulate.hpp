@@ -19,6 +19,9 @@ struct SimulateOptions {
   std::string label;   // shown in progress lines (several runs side by side)
   bool live = false;   // feed the agent's moves one by one (coupling)
   SolverRunOptions run;
+  // A solver already started for this case by the caller (e.g. one task of a SLURM job array
+  // for several data sets); null: simulateCase starts one through run.executor.
+  std::shared_ptr<SolverJob> startedSolver;
   std::vector<std::string> commandLine;  // for the manifest
 };
 

@@ -14,6 +14,7 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
     double transient = -1;
     double oscillationFrequency = -1;
     bool noPlots = false;
+    std::string executor = "local";
   };
   auto options = std::make_shared<Options>();
   ValidationOptions& v = options->validation;
@@ -53,12 +54,16 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
       ->add_option("--stall-timeout", v.stallTimeout,
                    "Wall seconds without a new sample before a solver counts as hung")
       ->check(CLI::PositiveNumber);
+  command->add_option("--executor", options->executor,
+                      "Where the solvers run: local (default), slurm (one job per case), or a "
+                      "JSON file of an executor section (docs/cluster.md)");
   command->add_flag("--no-plots", options->noPlots, "Skip tools/plot_validation.py");
   command->callback([options, commandLine]() {
     ValidationOptions run = options->validation;
     if (options->transient >= 0) run.transient = options->transient;
     if (options->oscillationFrequency > 0) run.oscillationFrequency = options->oscillationFrequency;
     run.plots = !options->noPlots;
+    run.executor = executorFromOption(options->executor);
     run.commandLine = commandLine;
     // The table and figures are those of OUT as a whole: one validate per OUT.
     const RunLock lock(run.outDir.string(), commandLine);

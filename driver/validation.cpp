@@ -99,6 +99,7 @@ ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, do
   SimulateOptions simulate;
   simulate.label = job.name;
   simulate.run.stallTimeout = options.stallTimeout;
+  simulate.run.executor = options.executor;
   simulate.commandLine = options.commandLine;
   simulateCase(caseDir, simulate);
 

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "driver/config.hpp"
+#include "driver/executor.hpp"
 #include "driver/signal_stats.hpp"
 
 namespace perceptfoam {
@@ -89,8 +90,11 @@ struct ValidationOptions {
   double duration = 150;                        // simulated units of each case
   std::optional<double> transient;              // discarded start; default duration / 2
   std::optional<double> oscillationFrequency;   // default: 2 x cylinder100's measured frequency
-  int jobs = 1;
+  int jobs = 1;  // cases watched side by side (local: one serial solver per core)
   double stallTimeout = 600;
+  // Where the solvers run; on SLURM each case is one job (not an array: the oscillating case
+  // needs cylinder100's measured frequency first).
+  ExecutorConfig executor;
   bool plots = true;  // run tools/plot_validation.py
   std::vector<std::string> commandLine;
 };

@@ -7,6 +7,7 @@ add_executable(driver_unit_tests
   process_test.cpp
   dataset_test.cpp
   manifest_test.cpp
+  executor_test.cpp
 )
 target_link_libraries(driver_unit_tests PRIVATE driver_core GTest::gtest_main)
 target_compile_definitions(driver_unit_tests PRIVATE

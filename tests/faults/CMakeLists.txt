@@ -2,13 +2,6 @@
 # files and configs, a full disk, two runs on one folder. No OpenFOAM solver; the solver-side faults
 # (tests/solver) record into the same table. docs/faults.md lists every fault.
 
-# Transitional: until driver/CMakeLists.txt lists run_lock.cpp in driver_core, add it from here so
-# that the driver (whose commands take the lock) links. Remove once it is listed there.
-get_target_property(_perceptfoam_core_sources driver_core SOURCES)
-if(NOT "run_lock.cpp" IN_LIST _perceptfoam_core_sources)
-  target_sources(driver_core PRIVATE ${PROJECT_SOURCE_DIR}/driver/run_lock.cpp)
-endif()
-
 # The shared table (header only): tests/solver links it too.
 add_library(fault_table INTERFACE)
 target_include_directories(fault_table INTERFACE ${PROJECT_SOURCE_DIR})

@@ -19,12 +19,13 @@ gtest_discover_tests(slurm_executor_tests PROPERTIES LABELS slurm TIMEOUT 300
 # On the real solver: the tiny data sets as one job array and a two-environment RL run (one job
 # per environment, one of them cancelled mid-episode) equal the local executor's (minutes).
 add_executable(slurm_e2e_tests slurm_e2e_test.cpp)
-target_link_libraries(slurm_e2e_tests PRIVATE driver_learning GTest::gtest_main)
+target_link_libraries(slurm_e2e_tests PRIVATE driver_learning fault_table GTest::gtest_main)
 target_compile_definitions(slurm_e2e_tests PRIVATE
   PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/slurm-tests"
   PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")
 perceptfoam_warnings(slurm_e2e_tests)
 add_dependencies(slurm_e2e_tests perceptFoam driver)
-gtest_discover_tests(slurm_e2e_tests PROPERTIES LABELS "slurm;solver" TIMEOUT 1500 COST 400
-                     FIXTURES_REQUIRED slurm ENVIRONMENT "${PERCEPTFOAM_SLURM_ENV}"
-                     DISCOVERY_TIMEOUT 60)
+# One ctest test for the binary (list-valued properties do not survive gtest_discover_tests).
+add_test(NAME slurm.e2e COMMAND slurm_e2e_tests)
+set_tests_properties(slurm.e2e PROPERTIES LABELS "slurm;solver" TIMEOUT 1800 COST 400
+                     FIXTURES_REQUIRED "slurm;fault_table" ENVIRONMENT "${PERCEPTFOAM_SLURM_ENV}")

@@ -14,6 +14,7 @@
 #include "driver/manifest.hpp"
 #include "driver/process.hpp"
 #include "driver/training_common.hpp"
+#include "tests/faults/fault_table.hpp"
 
 namespace perceptfoam {
 namespace {
@@ -107,8 +108,17 @@ TEST(SlurmRl, TwoEnvironmentJobsGiveTheLocalCurveAlsoAfterAScancel) {
   EXPECT_EQ(events.front().at("event"), "episode_redone");
   const std::vector<json> local = readJsonLines((dir / "local" / run / "log.jsonl").string());
   ASSERT_EQ(local.size(), 2u);  // the tiny preset's 2 episodes: one round of the 2 environments
+  bool cancelledSame = true;
   for (const char* name : {"slurm", "cancelled"}) {
     const std::vector<json> other = readJsonLines((dir / name / run / "log.jsonl").string());
+    if (std::string(name) == "cancelled") {
+      cancelledSame = other.size() == local.size();
+      for (size_t k = 0; cancelledSame && k < local.size(); ++k)
+        cancelledSame = local[k].at("mean_cd") == other[k].at("mean_cd") &&
+                        local[k].at("actions") == other[k].at("actions");
+      recordFault("SLURM job cancelled mid-episode (scancel, rl)", 1, cancelledSame ? 1 : 0,
+                  cancelledSame ? 0 : 1);
+    }
     ASSERT_EQ(other.size(), local.size()) << name;
     for (size_t k = 0; k < local.size(); ++k) {
       EXPECT_EQ(local[k].at("mean_cd"), other[k].at("mean_cd")) << name << " line " << k;

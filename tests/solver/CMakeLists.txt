@@ -13,8 +13,9 @@ function(perceptfoam_solver_test name source)
   add_dependencies(${name} perceptFoam driver)
 endfunction()
 
-perceptfoam_solver_test(solver_tests solver_test.cpp driver_openfoam)
-gtest_discover_tests(solver_tests PROPERTIES LABELS solver TIMEOUT 600 DISCOVERY_TIMEOUT 60)
+perceptfoam_solver_test(solver_tests solver_test.cpp driver_openfoam fault_table)
+gtest_discover_tests(solver_tests PROPERTIES LABELS solver TIMEOUT 600 DISCOVERY_TIMEOUT 60
+                     FIXTURES_REQUIRED fault_table)
 
 # The driver's command line: a bad config is rejected with file, field and range, nothing written.
 add_test(NAME cli.gen_case_rejects_out_of_range_field
@@ -41,6 +42,15 @@ set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 900 COS
 
 # driver rl --preset tiny on the real solver: a solver crash redone, a killed driver resumed,
 # both equal to the undisturbed run (a few minutes).
-perceptfoam_solver_test(rl_solver_tests rl_solver_test.cpp driver_learning)
+perceptfoam_solver_test(rl_solver_tests rl_solver_test.cpp driver_learning fault_table)
 gtest_discover_tests(rl_solver_tests PROPERTIES LABELS solver TIMEOUT 1500 COST 500
-                     DISCOVERY_TIMEOUT 60)
+                     FIXTURES_REQUIRED fault_table DISCOVERY_TIMEOUT 60)
+
+# Solver-side faults (rows of the fault table of tests/faults): a data set's solver killed and
+# hung, a diverging flow (a few minutes).
+perceptfoam_solver_test(fault_solver_tests fault_solver_test.cpp driver_openfoam driver_learning
+                        fault_table)
+# One ctest test for the binary: a list-valued LABELS would not survive gtest_discover_tests.
+add_test(NAME solver.faults COMMAND fault_solver_tests)
+set_tests_properties(solver.faults PROPERTIES LABELS "solver;faults" TIMEOUT 1500 COST 300
+                     FIXTURES_REQUIRED fault_table)

@@ -17,6 +17,7 @@
 #include "driver/process.hpp"
 #include "driver/training_common.hpp"
 #include "solver_test_support.hpp"
+#include "tests/faults/fault_table.hpp"
 
 namespace perceptfoam {
 namespace {
@@ -130,6 +131,12 @@ TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
   }
   EXPECT_EQ(readJsonFile((whole / run / "policy.json").string()),
             readJsonFile((part / run / "policy.json").string()));
+  bool same = b.size() == a.size() && readJsonFile((whole / run / "policy.json").string()) ==
+                                          readJsonFile((part / run / "policy.json").string());
+  for (size_t k = 0; same && k < a.size(); ++k)
+    same = a[k].at("mean_cd") == b[k].at("mean_cd") && a[k].at("actions") == b[k].at("actions");
+  recordFault("solver SIGKILL mid-move (rl episode redone)", 1, same ? 1 : 0, same ? 0 : 1);
+  recordFault("driver SIGKILL mid-training (rl --resume)", 1, same ? 1 : 0, same ? 0 : 1);
 
   // The figures of the run (learning curve, trajectories, vorticity + surface pressure of the
   // snapshots through OpenFOAM's postProcess) are real pictures, not empty canvases.

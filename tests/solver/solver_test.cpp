@@ -16,6 +16,7 @@
 #include "driver/simulate.hpp"
 #include "driver/trajectory.hpp"
 #include "solver_test_support.hpp"
+#include "tests/faults/fault_table.hpp"
 
 namespace perceptfoam {
 namespace {
@@ -160,9 +161,12 @@ TEST(TwoCylinderRun, ResumeAfterKillContinuesWithoutGapOrDuplicate) {
   EXPECT_GE(resumed.files.size(), 2u);  // samples of the killed run and of the restart
   ASSERT_EQ(resumed.samples.size(), expected.samples.size());
   EXPECT_TRUE(resumed.gaps.empty());
+  bool same = resumed.samples.size() == expected.samples.size() && resumed.gaps.empty();
   for (std::size_t i = 0; i < expected.samples.size(); ++i) {
     const Sample& a = expected.samples[i];
     const Sample& b = resumed.samples[i];
+    // Bit-equal before the restart time, within the restart's documented tolerance after it.
+    same = same && std::abs(a.agentCd - b.agentCd) <= (a.time < 1.0 + 1e-9 ? 0.0 : 1e-3);
     EXPECT_NEAR(a.time, b.time, 1e-12);
     EXPECT_NEAR(a.agentY, b.agentY, 1e-12);
     EXPECT_NEAR(a.agentCd, b.agentCd, a.time < 1.0 + 1e-9 ? 1e-12 : 1e-3) << "t = " << a.time;
@@ -171,6 +175,7 @@ TEST(TwoCylinderRun, ResumeAfterKillContinuesWithoutGapOrDuplicate) {
           << "t = " << a.time << " tap " << tap;
     }
   }
+  recordFault("driver SIGKILL mid-data-set (simulate resumed)", 1, same ? 1 : 0, same ? 0 : 1);
 }
 
 // Tap geometry: on a single fixed cylinder (no kick, so the early flow is symmetric) the

@@ -176,7 +176,9 @@ std::vector<std::shared_ptr<SolverJob>> submitArray(const std::vector<DataSetSpe
   for (size_t i = 0; i < specs.size(); ++i) {
     const fs::path caseDir = prepareCase(specs[i], options);
     meshCase(caseDir);
-    if (latestWrittenTime(caseDir) >= specs[i].config.endTime - 1e-9) continue;
+    const double restart = latestWrittenTime(caseDir);
+    if (restart >= specs[i].config.endTime - 1e-9) continue;
+    removeSamplesFrom(caseDir, run.sampleFunction, restart);  // before the task can write them
     jobs.push_back(solverJobSpec(caseDir, run));
     which.push_back(i);
   }

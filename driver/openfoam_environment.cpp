@@ -80,13 +80,23 @@ double latestWrittenTime(const fs::path& caseDir) {
   return latest;
 }
 
+void removeSamplesFrom(const fs::path& caseDir, const std::string& sampleFunction, double time) {
+  const fs::path samplesDir = caseDir / "postProcessing" / sampleFunction;
+  if (!fs::is_directory(samplesDir)) return;
+  for (const TimeFolder& folder : timeFolders(samplesDir))
+    if (folder.time > time - kTimeTolerance) fs::remove_all(folder.path);
+}
+
 std::optional<std::string> divergenceIn(const Sample& sample) {
   auto bad = [](double v, double limit) { return !std::isfinite(v) || std::abs(v) > limit; };
   const std::string at = " at t = " + formatNumber(sample.time);
   if (bad(sample.agentCd, 100)) return "agent Cd = " + formatNumber(sample.agentCd) + at;
   if (bad(sample.agentCl, 100)) return "agent Cl = " + formatNumber(sample.agentCl) + at;
-  if (bad(sample.obstacleCd, 100)) return "obstacle Cd = " + formatNumber(sample.obstacleCd) + at;
-  if (bad(sample.obstacleCl, 100)) return "obstacle Cl = " + formatNumber(sample.obstacleCl) + at;
+  // A single-cylinder case has no obstacle: its columns are NaN. A blow-up shows in the agent's
+  // columns and taps as well, so only finite obstacle values are checked.
+  auto huge = [](double v) { return std::isfinite(v) && std::abs(v) > 100; };
+  if (huge(sample.obstacleCd)) return "obstacle Cd = " + formatNumber(sample.obstacleCd) + at;
+  if (huge(sample.obstacleCl)) return "obstacle Cl = " + formatNumber(sample.obstacleCl) + at;
   for (size_t i = 0; i < sample.p.size(); ++i)
     if (bad(sample.p[i], 1000))
       return "tap " + std::to_string(i) + " pressure = " + formatNumber(sample.p[i]) + at;
@@ -142,6 +152,7 @@ std::vector<Sample> OpenFoamEnvironment::reset() {
   // A resumed case continues from its last written time; moves already in the command file
   // beyond it are replayed by the solver, so the environment's time is the commanded horizon.
   const double restartTime = latestWrittenTime(caseDir_);
+  removeSamplesFrom(caseDir_, options_.sampleFunction, restartTime);
   time_ = restartTime;
   agentY_ = info_.agentY0;
   if (const std::optional<MoveCommand>& last = commands_->lastCommand()) {
@@ -165,11 +176,7 @@ void OpenFoamEnvironment::restoreState(double time) {
     throw SolverError(caseDir_.string() + ": no saved state at t = " + formatNumber(time) +
                       " (the latest time folder is " + formatNumber(written) + ")");
   }
-  const fs::path samplesDir = caseDir_ / "postProcessing" / options_.sampleFunction;
-  if (fs::is_directory(samplesDir)) {
-    for (const TimeFolder& folder : timeFolders(samplesDir))
-      if (folder.time > time - kTimeTolerance) fs::remove_all(folder.path);
-  }
+  removeSamplesFrom(caseDir_, options_.sampleFunction, time);
   const std::string commandFile = commandFilePath(caseDir_);
   if (fs::exists(commandFile)) truncateCommandFile(commandFile, time);
   fs::remove(stopFilePath(caseDir_));

@@ -37,8 +37,9 @@ class SolverDiverged : public SolverError {
   using SolverError::SolverError;
 };
 
-// "agent Cd = nan at t = 3.1" when a sample shows a diverged flow: a non-finite value, |Cd| or
-// |Cl| above 100, or a tap pressure above 1000 in magnitude (kinematic, U = D = 1: O(1) values).
+// "agent Cd = nan at t = 3.1" when a sample shows a diverged flow: a non-finite agent value or
+// tap pressure, |Cd| or |Cl| above 100 (the obstacle's only when finite: a single-cylinder case
+// has none), or a tap pressure above 1000 in magnitude (kinematic, U = D = 1: O(1) values).
 std::optional<std::string> divergenceIn(const Sample& sample);
 // The solver log's tail when it shows a floating-point exception (OpenFOAM's sigFpe trap).
 std::optional<std::string> floatingPointExceptionIn(const std::filesystem::path& solverLog);
@@ -66,6 +67,14 @@ std::vector<TimeFolder> timeFolders(const std::filesystem::path& dir);
 
 // Latest written time of a case (0 when none), i.e. where a restart continues.
 double latestWrittenTime(const std::filesystem::path& caseDir);
+
+// Removes the sample folders postProcessing/<sampleFunction>/<t0> of solver runs that started at
+// or after `time`. Call it before restarting a solver from `time`: the sampler writes
+// <time>/samples.dat anew, truncating a file of that name under a reader's feet (a case killed
+// twice before its first write restarts from 0 twice). Those samples are recomputed from the
+// same fields.
+void removeSamplesFrom(const std::filesystem::path& caseDir, const std::string& sampleFunction,
+                       double time);
 
 // The solver run of a case: overPimpleDyMFoam (continuing from the latest written time) with the
 // case's runtime environment, output appended to the log.

@@ -86,6 +86,8 @@ void runLive(const fs::path& caseDir, const SimulateOptions& options, const Case
 void runToEnd(const fs::path& caseDir, const SimulateOptions& options, const CaseInfo& info,
               double restartTime, ProgressReporter& progress, std::size_t& sampleCount) {
   SampleTail tail((caseDir / "postProcessing" / options.run.sampleFunction).string());
+  // The restarted solver rewrites the samples from restartTime on (unless the caller started it).
+  if (!options.startedSolver) removeSamplesFrom(caseDir, options.run.sampleFunction, restartTime);
   tail.poll();  // samples of earlier runs: progress counts this run's
   const std::optional<long long> firstIndex = tail.lastIndex();
   std::shared_ptr<SolverJob> solver = options.startedSolver;

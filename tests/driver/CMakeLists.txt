@@ -24,7 +24,8 @@ gtest_discover_tests(driver_learning_tests PROPERTIES LABELS driver)
 
 # The validation suite's estimators on synthetic signals, its table writer and the in-line
 # oscillation's config and case files (no solver run): under a second.
-add_executable(validation_unit_tests signal_stats_test.cpp validation_table_test.cpp)
+add_executable(validation_unit_tests signal_stats_test.cpp validation_table_test.cpp
+                                     divergence_test.cpp)
 target_link_libraries(validation_unit_tests PRIVATE driver_openfoam GTest::gtest_main)
 perceptfoam_warnings(validation_unit_tests)
 gtest_discover_tests(validation_unit_tests PROPERTIES LABELS driver)

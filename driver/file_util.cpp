@@ -105,4 +105,15 @@ void writeFileRotating(const std::string& path, const std::string& previous,
   syncPath(parentFolder(path));
 }
 
+int writeAllToFd(int fd, const std::string& text) {
+  size_t written = 0;
+  while (written < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return errno;
+    written += size_t(n);
+  }
+  return 0;
+}
+
 }  // namespace perceptfoam

@@ -31,4 +31,8 @@ std::string parentFolder(const std::string& path);
 // Text of errno, e.g. "No such file or directory".
 std::string systemErrorText(int errorNumber);
 
+// Writes all of `text` to the open descriptor (retrying short writes and EINTR); returns 0, or
+// the errno of the failed write (e.g. ENOSPC).
+int writeAllToFd(int fd, const std::string& text);
+
 }  // namespace perceptfoam

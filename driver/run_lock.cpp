@@ -190,16 +190,7 @@ RunLock::RunLock(const std::string& folder, const std::vector<std::string>& comm
   for (int attempt = 0; attempt < 100; ++attempt) {
     const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
     if (fd >= 0) {
-      size_t written = 0;
-      int failure = 0;
-      while (written < text.size() && failure == 0) {
-        const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
-        if (n < 0 && errno == EINTR) continue;
-        if (n < 0)
-          failure = errno;
-        else
-          written += size_t(n);
-      }
+      int failure = writeAllToFd(fd, text);
       if (failure == 0 && ::fsync(fd) != 0 && errno != EINVAL) failure = errno;
       if (::close(fd) != 0 && failure == 0) failure = errno;
       if (failure != 0) {

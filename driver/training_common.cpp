@@ -376,16 +376,7 @@ void appendJsonLine(const std::string& path, const json& line) {
     throw TrainingError(path + ": cannot append a log line (" + systemErrorText(errno) + ")");
   struct stat before {};
   const bool sized = ::fstat(fd, &before) == 0;
-  size_t written = 0;
-  int failure = 0;
-  while (written < text.size() && failure == 0) {
-    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0)
-      failure = errno;
-    else
-      written += size_t(n);
-  }
+  int failure = writeAllToFd(fd, text);
   if (failure != 0 && sized && ::ftruncate(fd, before.st_size) != 0) {
     // nothing more to do: the reader drops a broken last line
   }

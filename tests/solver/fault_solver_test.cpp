@@ -26,6 +26,8 @@
 namespace perceptfoam {
 namespace {
 
+using testing::solverIn;
+
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
@@ -33,22 +35,6 @@ ChildProcess startDriver(const std::string& arguments, const fs::path& log) {
   return ChildProcess::start(
       {"/bin/sh", "-c", std::string("exec '") + PERCEPTFOAM_DRIVER_EXECUTABLE + "' " + arguments},
       "", {}, log.string());
-}
-
-// The overPimpleDyMFoam process running in `caseDir`, if any.
-std::optional<int> solverIn(const fs::path& caseDir) {
-  for (const fs::directory_entry& entry : fs::directory_iterator("/proc")) {
-    const std::string name = entry.path().filename().string();
-    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::ifstream comm(entry.path() / "comm");
-    std::string command;
-    std::getline(comm, command);
-    if (command.rfind("overPimpleDyMFo", 0) != 0) continue;
-    std::error_code error;
-    const fs::path cwd = fs::read_symlink(entry.path() / "cwd", error);
-    if (!error && fs::equivalent(cwd, caseDir, error)) return std::stoi(name);
-  }
-  return std::nullopt;
 }
 
 // Waits until the case's solver has sampled past `time` in its current run; returns its pid.

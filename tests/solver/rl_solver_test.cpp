@@ -22,6 +22,8 @@
 namespace perceptfoam {
 namespace {
 
+using testing::solverIn;
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
@@ -32,22 +34,6 @@ ChildProcess startRl(const fs::path& out, const std::string& extra) {
        std::string("exec '") + PERCEPTFOAM_DRIVER_EXECUTABLE +
            "' rl --preset tiny --encoder baseline --no-plot --out '" + out.string() + "' " + extra},
       out.parent_path().string(), {}, (out.string() + ".log"));
-}
-
-// The overPimpleDyMFoam process running in `caseDir`, if any.
-std::optional<int> solverIn(const fs::path& caseDir) {
-  for (const fs::directory_entry& entry : fs::directory_iterator("/proc")) {
-    const std::string name = entry.path().filename().string();
-    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::ifstream comm(entry.path() / "comm");
-    std::string command;
-    std::getline(comm, command);
-    if (command.rfind("overPimpleDyMFo", 0) != 0) continue;
-    std::error_code error;
-    const fs::path cwd = fs::read_symlink(entry.path() / "cwd", error);
-    if (!error && fs::equivalent(cwd, caseDir, error)) return std::stoi(name);
-  }
-  return std::nullopt;
 }
 
 size_t lines(const fs::path& file) { return readJsonLines(file.string()).size(); }

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <optional>
 #include <string>
 
 #include "driver/case_writer.hpp"
@@ -30,6 +32,23 @@ inline std::filesystem::path writeTestCase(const CaseConfig& config) {
   const std::filesystem::path dir = testCaseDir();
   writeCase(config, dir, defaultCaseWriterOptions());
   return dir;
+}
+
+// The overPimpleDyMFoam process running in `caseDir`, if any (found through /proc).
+inline std::optional<int> solverIn(const std::filesystem::path& caseDir) {
+  namespace fs = std::filesystem;
+  for (const fs::directory_entry& entry : fs::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream comm(entry.path() / "comm");
+    std::string command;
+    std::getline(comm, command);
+    if (command.rfind("overPimpleDyMFo", 0) != 0) continue;
+    std::error_code error;
+    const fs::path cwd = fs::read_symlink(entry.path() / "cwd", error);
+    if (!error && fs::equivalent(cwd, caseDir, error)) return std::stoi(name);
+  }
+  return std::nullopt;
 }
 
 }  // namespace perceptfoam::testing

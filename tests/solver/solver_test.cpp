@@ -325,6 +325,12 @@ TEST(Coupling, LiveMovesReachTheirTargetsWithoutRestart) {
   EXPECT_NEAR(first.back().time, 1.0, 1e-9);
   EXPECT_NEAR(first.back().agentY, 0.5, 1e-9);
   EXPECT_NEAR(first[4].agentY, 0.25, 1e-9);  // t = 0.5, halfway
+  const int solverPid = environment.solverPid();
+  ASSERT_GT(solverPid, 0);
+
+  // A learner that takes its time: the solver must wait at t = 1.0 rather than run on. Without the
+  // pause the next command can arrive before the solver asks for it, and there is nothing to see.
+  std::this_thread::sleep_for(std::chrono::seconds(5));
 
   // 0.75 rounds up to 0.8: moves end on sample times.
   const std::vector<Sample> second = environment.step({-0.3, 0.75});
@@ -333,6 +339,7 @@ TEST(Coupling, LiveMovesReachTheirTargetsWithoutRestart) {
   EXPECT_NEAR(second.back().agentY, -0.3, 1e-9);
   EXPECT_NEAR(environment.time(), 1.8, 1e-9);
   EXPECT_DOUBLE_EQ(environment.agentY(), -0.3);
+  EXPECT_EQ(environment.solverPid(), solverPid);  // the same solver process ran both moves
   environment.close();
 
   // The solver waited at the end of the first move instead of running past it.

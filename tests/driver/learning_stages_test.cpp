@@ -13,6 +13,7 @@
 #include "driver/process.hpp"
 #include "driver/training_common.hpp"
 #include "learning/state_dict.h"
+#include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"
 
 namespace perceptfoam {
@@ -20,73 +21,14 @@ namespace {
 
 using nlohmann::json;
 
-double obstacle(double t, double phase) {
-  return 0.6 * std::sin(2 * M_PI * t / 9.7 + phase) +
-         0.3 * std::sin(2 * M_PI * t / 3.1 + 2 * phase);
-}
-
-// frames samples 0.1 apart; p_i(t) = cos(2 pi i / 200 - 2 t) + y(t - delay) cos(4 pi i / 200) +
-// noise, where y is the obstacle position stored in obstacle_y.
 void writeWave(const std::string& path, int frames, double phase, int delay = 4,
                size_t taps = 200) {
-  DataSet d;
-  d.nTaps = taps;
-  learning::Rng rng(static_cast<uint64_t>(phase * 1000) + 7);
-  for (int n = 0; n < frames; ++n) {
-    const double t = 50.0 + 0.1 * n;
-    d.time.push_back(t);
-    d.obstacleY.push_back(obstacle(t, phase));
-    d.agentY.push_back(0);
-    d.agentCd.push_back(1.4);
-    d.agentCl.push_back(0);
-    d.obstacleCd.push_back(1.3);
-    d.obstacleCl.push_back(0);
-    const double late = obstacle(t - 0.1 * delay, phase);
-    for (size_t i = 0; i < taps; ++i) {
-      const double a = 2 * M_PI * double(i) / double(taps);
-      d.p.push_back(float(std::cos(a - 2 * t) + late * std::cos(2 * a) + 0.05 * rng.normal()));
-    }
-  }
-  d.manifest = {{"synthetic", "travelling wave"}, {"phase", phase}};
-  writeDataSet(path, d);
-}
-
-json tinyPretrainConfig() {
-  return {{"window", 8},
-          {"batchSize", 16},
-          {"chunks", 2},
-          {"steps", 40},
-          {"logEvery", 5},
-          {"checkpointEvery", 10},
-          {"learningRate", 3e-3},
-          {"validationFraction", 0.2},
-          {"validationWindows", 64}};
+  writeDataSet(path, waveDataSet(frames, phase, delay, taps));
 }
 
 std::string writeConfig(const TempFolder& folder, const std::string& name, const json& config) {
   writeText(folder.file(name), config.dump());
   return folder.file(name);
-}
-
-PretrainOptions pretrainOptions(const std::string& data, const std::string& out,
-                                const std::string& config, std::ostream& log) {
-  PretrainOptions o;
-  o.data = data;
-  o.out = out;
-  o.configPath = config;
-  o.plot = false;
-  o.progress = &log;
-  return o;
-}
-
-template <typename F>
-std::string errorOf(F&& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 bool havePlotting() {

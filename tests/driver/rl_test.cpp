@@ -13,6 +13,7 @@
 #include "driver/manifest.hpp"
 #include "driver/synthetic_environment.hpp"
 #include "driver/training_common.hpp"
+#include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"
 
 namespace perceptfoam {
@@ -94,17 +95,6 @@ TEST(SyntheticEnvironment, SamplesFollowTheMoveAndStatesRestore) {
               1e-12);
 }
 
-RlOptions syntheticOptions(const std::string& out, const std::string& config) {
-  RlOptions o;
-  o.out = out;
-  o.preset = "reduced";
-  o.configPath = config;
-  o.environment = "synthetic";
-  o.encoders = {"baseline"};
-  o.plot = false;
-  return o;
-}
-
 std::string writeConfig(const std::string& dir, const json& j) {
   const std::string path = dir + "/rl.json";
   std::ofstream(path) << j.dump();
@@ -128,7 +118,7 @@ TEST(RlSynthetic, PpoLowersTheDragTowardsTheKnownOptimum) {
                                                       {"stdEnd", 0.1},
                                                       {"window", 10},
                                                       {"developTime", 2}});
-  RlOptions o = syntheticOptions(dir.path() + "/out", config);
+  RlOptions o = syntheticRlOptions(dir.path() + "/out", config);
   o.encoders = {"baseline", "random"};
   std::ostringstream progress;
   o.progress = &progress;
@@ -159,12 +149,12 @@ TEST(RlSynthetic, ResumedRunEqualsUninterruptedRun) {
   const std::string config = writeConfig(
       dir.path(), {{"episodes", 6}, {"window", 10}, {"developTime", 2}, {"policyLr", 1e-3}});
   std::ostringstream progress;
-  RlOptions whole = syntheticOptions(dir.path() + "/whole", config);
+  RlOptions whole = syntheticRlOptions(dir.path() + "/whole", config);
   whole.envs = 2;
   whole.progress = &progress;
   runRl(whole);
 
-  RlOptions part = syntheticOptions(dir.path() + "/part", config);
+  RlOptions part = syntheticRlOptions(dir.path() + "/part", config);
   part.envs = 2;
   part.progress = &progress;
   part.stopAfterEpisode = 2;

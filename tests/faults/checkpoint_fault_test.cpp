@@ -143,7 +143,7 @@ class PretrainCheckpointFaults : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new TempFolder;
     writeDataSet(dir_->file("train.h5"), waveDataSet(300));
-    config_ = writeJson(dir_->file("pretrain.json"), tinyPretrainConfig());
+    config_ = writeJson(dir_->file("pretrain.json"), faultPretrainConfig());
     std::ostringstream log;
     runPretrain(pretrainOptions(dir_->file("train.h5"), dir_->file("straight"), config_, log));
     PretrainOptions part =

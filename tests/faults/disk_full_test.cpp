@@ -124,7 +124,7 @@ TEST(DiskFull, PretrainThatHitsAFullDiskResumesToTheUndisturbedResult) {
   REQUIRE_DISK(disk, "disk full: pretrain checkpoint");
   TempFolder dir;
   writeDataSet(dir.file("train.h5"), waveDataSet(300));
-  const std::string config = writeJson(dir.file("pretrain.json"), tinyPretrainConfig());
+  const std::string config = writeJson(dir.file("pretrain.json"), faultPretrainConfig());
   std::ostringstream log;
   runPretrain(pretrainOptions(dir.file("train.h5"), dir.file("straight"), config, log));
 

@@ -21,6 +21,7 @@
 #include <thread>
 #include <vector>
 
+#include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"
 #include "tests/faults/fault_table.hpp"
 
@@ -28,16 +29,6 @@ namespace perceptfoam {
 namespace faults {
 
 namespace fs = std::filesystem;
-
-template <typename F>
-std::string errorOf(F&& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
 
 inline bool contains(const std::string& text, const std::string& part) {
   return text.find(part) != std::string::npos;

@@ -22,7 +22,7 @@ class SameFolder : public ::testing::Test {
  protected:
   void SetUp() override {
     writeDataSet(dir_.file("train.h5"), waveDataSet(300));
-    json config = tinyPretrainConfig();
+    json config = faultPretrainConfig();
     config["steps"] = 60;
     pretrainConfig_ = writeJson(dir_.file("pretrain.json"), config);
     std::ostringstream log;

@@ -1,5 +1,5 @@
-// Small inputs of the learning stages for the fault tests: a synthetic data set, tiny pretrain and
-// rl configs (the rl runs use the synthetic environment: no solver), and reading their results.
+// Inputs of the learning stages for the fault tests (on top of tests/driver/stage_inputs.hpp) and
+// reading their results.
 #pragma once
 
 #include <cmath>
@@ -11,6 +11,7 @@
 #include "driver/rl.hpp"
 #include "driver/training_common.hpp"
 #include "learning/rng.h"
+#include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"
 
 namespace perceptfoam {
@@ -18,58 +19,17 @@ namespace faults {
 
 using nlohmann::json;
 
-// A travelling wave round the cylinder carrying a synthetic obstacle position (as in
-// tests/driver/learning_stages_test.cpp), `frames` samples 0.1 apart.
-inline DataSet waveDataSet(int frames, double phase = 0.3, size_t taps = 200) {
-  DataSet d;
-  d.nTaps = taps;
-  learning::Rng rng(static_cast<uint64_t>(phase * 1000) + 7);
-  for (int n = 0; n < frames; ++n) {
-    const double t = 50.0 + 0.1 * n;
-    const double y = 0.6 * std::sin(2 * M_PI * t / 9.7 + phase);
-    d.time.push_back(t);
-    d.obstacleY.push_back(y);
-    d.agentY.push_back(0);
-    d.agentCd.push_back(1.4);
-    d.agentCl.push_back(0);
-    d.obstacleCd.push_back(1.3);
-    d.obstacleCl.push_back(0);
-    for (size_t i = 0; i < taps; ++i) {
-      const double a = 2 * M_PI * double(i) / double(taps);
-      d.p.push_back(float(std::cos(a - 2 * t) + y * std::cos(2 * a) + 0.05 * rng.normal()));
-    }
-  }
-  d.manifest = {{"synthetic", "travelling wave"}, {"phase", phase}};
-  return d;
-}
-
-// 40 steps, a checkpoint every 10.
-inline json tinyPretrainConfig() {
-  return {{"window", 8},
-          {"batchSize", 16},
-          {"chunks", 2},
-          {"steps", 40},
-          {"logEvery", 5},
-          {"checkpointEvery", 10},
-          {"learningRate", 3e-3},
-          {"validationFraction", 0.2},
-          {"validationWindows", 32}};
+// The fault runs keep fewer validation windows than the shared tiny config: their data sets are
+// 300 frames.
+inline json faultPretrainConfig() {
+  json config = tinyPretrainConfig();
+  config["validationWindows"] = 32;
+  return config;
 }
 
 inline std::string writeJson(const std::string& path, const json& j) {
   writeText(path, j.dump());
   return path;
-}
-
-inline PretrainOptions pretrainOptions(const std::string& data, const std::string& out,
-                                       const std::string& config, std::ostream& log) {
-  PretrainOptions o;
-  o.data = data;
-  o.out = out;
-  o.configPath = config;
-  o.plot = false;
-  o.progress = &log;
-  return o;
 }
 
 // The synthetic rl run of these tests: 4 episodes of the reduced preset's 5 actions, window 10.
@@ -78,15 +38,7 @@ inline json tinyRlConfig() {
 }
 
 inline RlOptions syntheticRl(const std::string& out, const std::string& config, std::ostream& log) {
-  RlOptions o;
-  o.out = out;
-  o.preset = "reduced";
-  o.configPath = config;
-  o.environment = "synthetic";
-  o.encoders = {"baseline"};
-  o.plot = false;
-  o.progress = &log;
-  return o;
+  return syntheticRlOptions(out, config, &log);
 }
 
 // The learning curve of a run folder: mean_cd and actions of every episode, as logged.

@@ -7,7 +7,7 @@ surface pressure beside it.
 Runs OpenFOAM's `postProcess -func vorticity` and `-func writeCellCentres` in CASE for TIME when
 their fields are not there yet (through the case's caseEnvironment), then draws omega_z on the
 cells the overset solver computed (cellTypes 0: the holes and the interpolated cells of each mesh
-are left out), the cylinders at their positions at TIME (centroids of their wall patches), and,
+are left out), mesh by mesh (zoneID: the background, then the disc meshes on top), the cylinders at their positions at TIME (centroids of their wall patches), and,
 with --taps (e.g. an RL snapshot's taps.json), the pressure of the 200 taps at TIME against the
 angle from the upstream stagnation point. Uses Debian's python3-matplotlib and numpy.
 """
@@ -55,19 +55,9 @@ def ensure_fields(case, folder):
                                stderr=subprocess.STDOUT, check=True)
 
 
-def draw_vorticity(ax, case, time, limit=5.0, xlim=(-2.5, 16), ylim=(-4, 4)):
-    """omega_z contours on ax; returns the cylinder centres {patch: (x, y)}."""
-    folder = time_folder(case, time)
-    ensure_fields(case, folder)
-    omega, _ = read_field(os.path.join(case, folder, "vorticity"))
-    centres, patches = read_field(os.path.join(case, folder, "C"))
-    types_file = os.path.join(case, folder, "cellTypes")
-    keep = np.ones(len(centres), bool)
-    if os.path.exists(types_file):
-        keep = read_field(types_file)[0] == 0
-    cylinders = {name: patches[name][:, :2].mean(axis=0)
-                 for name in CYLINDER_PATCHES if name in patches}
-    x, y, w = centres[keep, 0], centres[keep, 1], omega[keep, 2]
+def zone_triangulation(x, y, cylinders):
+    """Delaunay triangles of one mesh's cell centres, without the ones that bridge a gap (the
+    holes, the outside of a disc mesh) or lie inside a cylinder."""
     tri = mtri.Triangulation(x, y)
     tx, ty = x[tri.triangles].mean(axis=1), y[tri.triangles].mean(axis=1)
     edges = np.max([np.hypot(x[tri.triangles[:, i]] - x[tri.triangles[:, (i + 1) % 3]],
@@ -77,9 +67,38 @@ def draw_vorticity(ax, case, time, limit=5.0, xlim=(-2.5, 16), ylim=(-4, 4)):
     for cx, cy in cylinders.values():
         mask |= np.hypot(tx - cx, ty - cy) < 0.5
     tri.set_mask(mask)
+    return tri
+
+
+def draw_vorticity(ax, case, time, limit=5.0, xlim=(-2.5, 16), ylim=(-4, 4)):
+    """omega_z contours on ax; returns the cylinder centres {patch: (x, y)}.
+
+    The overset meshes overlap widely (a disc mesh of radius ~3.8 D round each cylinder, and the
+    background under it is computed too, only a few cells near the walls are holes), so the cell
+    centres of all meshes together interleave and one triangulation of them all mixes two
+    solutions into speckles. Each mesh (zoneID) is drawn on its own instead: the background first,
+    then the disc meshes on top, the finer solution where they overlap."""
+    folder = time_folder(case, time)
+    ensure_fields(case, folder)
+    omega, _ = read_field(os.path.join(case, folder, "vorticity"))
+    centres, patches = read_field(os.path.join(case, folder, "C"))
+    computed = np.ones(len(centres), bool)
+    types_file = os.path.join(case, folder, "cellTypes")
+    if os.path.exists(types_file):
+        computed = read_field(types_file)[0] == 0
+    zones = np.zeros(len(centres))
+    zone_file = os.path.join(case, folder, "zoneID")
+    if os.path.exists(zone_file):
+        zones = read_field(zone_file)[0]
+    cylinders = {name: patches[name][:, :2].mean(axis=0)
+                 for name in CYLINDER_PATCHES if name in patches}
     levels = np.linspace(-limit, limit, 41)
-    cs = ax.tricontourf(tri, np.clip(w, -limit, limit), levels=levels, cmap="RdBu_r",
-                        extend="both")
+    cs = None
+    for zone in np.unique(zones):  # zone 0, the background, first
+        keep = computed & (zones == zone)
+        x, y, w = centres[keep, 0], centres[keep, 1], omega[keep, 2]
+        cs = ax.tricontourf(zone_triangulation(x, y, cylinders), np.clip(w, -limit, limit),
+                            levels=levels, cmap="RdBu_r", extend="both")
     for cx, cy in cylinders.values():
         ax.add_patch(plt.Circle((cx, cy), 0.5, facecolor="0.75", edgecolor="k", lw=0.8))
     ax.set_xlim(*xlim)

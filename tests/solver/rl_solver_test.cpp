@@ -17,6 +17,7 @@
 #include "driver/process.hpp"
 #include "driver/training_common.hpp"
 #include "solver_test_support.hpp"
+#include "tests/driver/test_util.hpp"
 #include "tests/faults/fault_table.hpp"
 
 namespace perceptfoam {
@@ -46,6 +47,18 @@ void waitUntil(Predicate done, double seconds, const std::string& what) {
         << "timed out waiting for " << what;
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
+}
+
+// A PNG with a real plot in it: more than 20 kB and pixel values spread over the range.
+void expectARealPicture(const fs::path& png) {
+  const std::optional<std::string> spread =
+      captureOutput({"/usr/bin/python3", "-c",
+                     "import sys, matplotlib.image as m; print(float(m.imread(sys.argv[1]).std()))",
+                     png.string()},
+                    60);
+  ASSERT_TRUE(spread.has_value()) << png;
+  EXPECT_GT(std::stod(*spread), 0.05) << png;
+  EXPECT_GT(fs::file_size(png), 20000u) << png;
 }
 
 TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
@@ -129,16 +142,30 @@ TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
   const std::string script = std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/plot_rl.py";
   ASSERT_TRUE(captureOutput({"/usr/bin/python3", script, whole.string()}, 300).has_value())
       << "tools/plot_rl.py failed";
-  for (const char* png : {"rl.png", "trajectories.png", "snapshots.png"}) {
-    const std::optional<std::string> spread = captureOutput(
-        {"/usr/bin/python3", "-c",
-         "import sys, matplotlib.image as m; print(float(m.imread(sys.argv[1]).std()))",
-         (whole / png).string()},
-        60);
-    ASSERT_TRUE(spread.has_value()) << png;
-    EXPECT_GT(std::stod(*spread), 0.05) << png;
-    EXPECT_GT(fs::file_size(whole / png), 20000u) << png;
+  for (const char* png : {"rl.png", "trajectories.png", "snapshots.png"})
+    expectARealPicture(whole / png);
+
+  // The gallery command on the same folders: the RL figures, and the vorticity of a data-set case
+  // (here the developed-flow case stands in for test4) drawn mesh by mesh by plot_flow.py.
+  fs::create_directories(dir / "datasets");
+  fs::create_directory_symlink(whole / "developed" / "case", dir / "datasets" / "test4");
+  const fs::path gallery = dir / "gallery";
+  ASSERT_TRUE(captureOutput({"/usr/bin/python3",
+                             std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/make_figures.py",
+                             "--out", gallery.string(), "--rl", whole.string(), "--datasets",
+                             (dir / "datasets").string()},
+                            300)
+                  .has_value())
+      << "tools/make_figures.py failed";
+  const std::string readme = readText((gallery / "README.md").string());
+  for (const char* png :
+       {"flow_fixed.png", "rl_curves.png", "rl_trajectories.png", "rl_snapshots.png"}) {
+    EXPECT_NE(readme.find(std::string("](") + png + ")"), std::string::npos) << png << "\n"
+                                                                             << readme;
+    expectARealPicture(gallery / png);
   }
+  // What the folders cannot give is listed as missing, not drawn empty.
+  EXPECT_NE(readme.find("`flow_oscillating.png`"), std::string::npos) << readme;
 }
 
 }  // namespace

@@ -9,6 +9,7 @@ a Markdown gallery (OUT/README.md) that also lists what is still missing and why
 
 - flow_fixed.png, flow_oscillating.png: vorticity of the two-cylinder system at the last written
   time of the test4 (fixed obstacle) and train (moving obstacle) data-set cases (plot_flow.py)
+- mesh_two_cylinders.png: the overset mesh of the test4 case (background and both disc meshes)
 - validation_*.png: the validation suite's figures (Cd/Cl histories, spectra, overset mesh,
   mesh convergence), copied from VALIDATION/figures
 - pretrain_loss.png, perceive_errors.png, perceive_trajectories.png: the learning stages' figures
@@ -26,6 +27,7 @@ import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
 DRIVER = os.path.join(HERE, "..", "build", "driver", "driver")
 
 
@@ -71,10 +73,20 @@ def main():
         else:
             missing.append((name, "plot_flow.py failed: " + result.stderr.strip()[-300:]))
 
+    def mesh(case, name, caption):
+        if not (case and os.path.isdir(os.path.join(case, "constant", "polyMesh"))):
+            missing.append((name, f"{case}: no constant/polyMesh"))
+            return
+        import plot_validation  # matplotlib and h5py: only when a mesh is drawn
+        plot_validation.plot_mesh(case, caption, os.path.join(a.out, name))
+        made.append((name, caption))
+
     d = a.datasets
     flow(d and os.path.join(d, "test4"), "flow_fixed.png", "vorticity, fixed obstacle (test4)")
     flow(d and os.path.join(d, "train"), "flow_oscillating.png",
          "vorticity, randomly moving obstacle (train)")
+    mesh(d and os.path.join(d, "test4"), "mesh_two_cylinders.png",
+         "overset mesh of the two-cylinder case (test4)")
     if a.validation and os.path.isdir(os.path.join(a.validation, "figures")):
         for png in sorted(glob.glob(os.path.join(a.validation, "figures", "*.png"))):
             copy(png, "validation_" + os.path.basename(png),

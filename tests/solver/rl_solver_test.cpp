@@ -146,7 +146,8 @@ TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
     expectARealPicture(whole / png);
 
   // The gallery command on the same folders: the RL figures, and the vorticity of a data-set case
-  // (here the developed-flow case stands in for test4) drawn mesh by mesh by plot_flow.py.
+  // (here the developed-flow case stands in for test4) drawn mesh by mesh by plot_flow.py, and its
+  // overset mesh.
   fs::create_directories(dir / "datasets");
   fs::create_directory_symlink(whole / "developed" / "case", dir / "datasets" / "test4");
   const fs::path gallery = dir / "gallery";
@@ -158,8 +159,8 @@ TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
                   .has_value())
       << "tools/make_figures.py failed";
   const std::string readme = readText((gallery / "README.md").string());
-  for (const char* png :
-       {"flow_fixed.png", "rl_curves.png", "rl_trajectories.png", "rl_snapshots.png"}) {
+  for (const char* png : {"flow_fixed.png", "mesh_two_cylinders.png", "rl_curves.png",
+                          "rl_trajectories.png", "rl_snapshots.png"}) {
     EXPECT_NE(readme.find(std::string("](") + png + ")"), std::string::npos) << png << "\n"
                                                                              << readme;
     expectARealPicture(gallery / png);

@@ -7,10 +7,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include "driver/config.hpp"
 #include "driver/manifest.hpp"
+#include "driver/process.hpp"
 #include "driver/synthetic_environment.hpp"
 #include "driver/training_common.hpp"
 #include "tests/driver/stage_inputs.hpp"
@@ -140,6 +142,24 @@ TEST(RlSynthetic, PpoLowersTheDragTowardsTheKnownOptimum) {
   // The summary has both encoders.
   EXPECT_TRUE(result.summary.at("encoders").contains("baseline"));
   EXPECT_TRUE(result.summary.at("encoders").contains("random"));
+
+  // tools/rl_table.py reads the same numbers from the logs: the last fifth (12 episodes) and the
+  // random reference over all its episodes.
+  const std::string tableJson = dir.file("table.json");
+  const std::optional<std::string> table = captureOutput(
+      {PERCEPTFOAM_TEST_PYTHON, std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/rl_table.py",
+       dir.path() + "/out", "--json", tableJson},
+      60);
+  ASSERT_TRUE(table.has_value()) << "tools/rl_table.py failed";
+  EXPECT_NE(table->find("| baseline-seed0 | 60 |"), std::string::npos) << *table;
+  const json t = readJsonFile(tableJson);
+  EXPECT_EQ(t.at("tail"), 12);
+  EXPECT_NEAR(t.at("encoders").at("baseline").at("last").at("mean").get<double>(),
+              mean(learned, 48, 12), 1e-12);
+  EXPECT_NEAR(t.at("encoders").at("random").at("all").at("mean").get<double>(), reference, 1e-12);
+  int moves = 0;
+  for (const json& bin : t.at("moves_by_abs_y_target")) moves += bin.at("moves").get<int>();
+  EXPECT_EQ(moves, 2 * 60 * 5);  // two runs, 60 episodes of 5 actions
 }
 
 // A run stopped after episode 2 (as if killed) and resumed has the same learning curve, losses

@@ -81,6 +81,8 @@ def main():
     p.add_argument("--tail", type=int, default=0)
     p.add_argument("--json")
     a = p.parse_args()
+    if not os.path.isdir(a.out):
+        sys.exit(f"{a.out}: not a folder (give the --out folder of driver rl)")
     folders = sorted(os.path.join(a.out, d) for d in os.listdir(a.out)
                      if os.path.exists(os.path.join(a.out, d, "log.jsonl")))
     if not folders:

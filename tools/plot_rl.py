@@ -55,12 +55,21 @@ def main():
             ax.axhline(level, color=COLOURS["random"], ls="--",
                        label=f"random motion ({level:.3f})")
             continue
-        n = min(len(c) for c in curves)
-        stack = np.stack([c[:n] for c in curves])
-        mean, std = stack.mean(axis=0), stack.std(axis=0)
+        # Runs of unequal length (one still going): the mean over the seeds present at each
+        # episode, the band where at least two are.
+        n = max(len(c) for c in curves)
+        stack = np.full((len(curves), n), np.nan)
+        for k, c in enumerate(curves):
+            stack[k, :len(c)] = c
+        present = np.sum(~np.isnan(stack), axis=0)
+        mean = np.nanmean(stack, axis=0)
+        std = np.array([np.nanstd(stack[:, j]) if present[j] > 1 else np.nan for j in range(n)])
         episodes = np.arange(1, n + 1)
         colour = COLOURS.get(encoder)
-        ax.plot(episodes, mean, color=colour, lw=2, label=f"{encoder} ({len(curves)} seeds)")
+        label = f"{encoder} ({len(curves)} seeds"
+        if present[-1] < len(curves):
+            label += f"; {present[-1]} after episode {min(len(c) for c in curves)}"
+        ax.plot(episodes, mean, color=colour, lw=2, label=label + ")")
         if len(curves) > 1:
             ax.fill_between(episodes, mean - std, mean + std, color=colour, alpha=0.2)
     ax.set_xlabel("episode")

@@ -47,12 +47,10 @@ def read_lines(folder):
         return [json.loads(line) for line in f if line.strip()]
 
 
-def read_run(folder, tail):
-    lines = read_lines(folder)
-    if not lines:
-        return None
+def run_row(folder, lines, tail):
     cd = [line["mean_cd"] for line in lines]
     k = min(tail, len(cd))
+
     def stray(episodes):
         return mean([abs(a["y_target"]) for line in episodes for a in line["actions"]])
 
@@ -87,9 +85,12 @@ def main():
                      if os.path.exists(os.path.join(a.out, d, "log.jsonl")))
     if not folders:
         sys.exit(f"{a.out}: no run folder with a log.jsonl")
-    longest = max(len(read_lines(folder)) for folder in folders)
-    tail = a.tail or max(1, longest // 5)
-    runs = [r for r in (read_run(f, tail) for f in folders) if r]
+    logs = {folder: read_lines(folder) for folder in folders}
+    logs = {folder: lines for folder, lines in logs.items() if lines}
+    if not logs:
+        sys.exit(f"{a.out}: every log.jsonl is empty")
+    tail = a.tail or max(1, max(len(lines) for lines in logs.values()) // 5)
+    runs = [run_row(folder, lines, tail) for folder, lines in logs.items()]
     print(f"| run | episodes | Cd first {tail} | Cd last {tail} | Cd all | Cd min "
           f"| abs y' first {tail} | abs y' last {tail} | wall | simulated | learner share |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -115,8 +116,8 @@ def main():
                            for m, s in row.values())
         print(f"| {encoder} | {len(rs)} | {cells} |")
     # The landscape the agents learn on: each move's reward against how far it goes.
-    moves = [(abs(act["y_target"]), -reward) for folder in folders
-             for line in read_lines(folder)
+    moves = [(abs(act["y_target"]), -reward) for lines in logs.values()
+             for line in lines
              for act, reward in zip(line["actions"], line["rewards"])]
     bins = [(0.0, 0.2), (0.2, 0.4), (0.4, 0.6), (0.6, 0.8), (0.8, 1.0)]
     print()

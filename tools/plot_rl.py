@@ -63,7 +63,7 @@ def main():
             stack[k, :len(c)] = c
         present = np.sum(~np.isnan(stack), axis=0)
         mean = np.nanmean(stack, axis=0)
-        std = np.array([np.nanstd(stack[:, j]) if present[j] > 1 else np.nan for j in range(n)])
+        std = np.where(present > 1, np.nanstd(stack, axis=0), np.nan)
         episodes = np.arange(1, n + 1)
         colour = COLOURS.get(encoder)
         label = f"{encoder} ({len(curves)} seeds"

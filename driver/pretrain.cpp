@@ -23,7 +23,7 @@ using nlohmann::json;
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr int kFuture = 2;             // z_{t+1}, z_{t+2}
+constexpr int kFuture = 2;             // z_{t+h}, z_{t+2h} (h = horizon)
 constexpr int kEvaluationBatch = 256;  // windows per validation forward
 const char* kCheckpointFormat = "perceptfoam pretrain checkpoint v1";
 
@@ -34,6 +34,12 @@ const std::vector<TrainingField>& pretrainFields() {
        {1, 100000},
        {},
        "frames per window w (100 = 10 time units at 10 Hz)"},
+      {"horizon",
+       FieldKind::Integer,
+       {1, 10000},
+       {},
+       "frames h between the targets: z_{t+h}, z_{t+2h} are predicted from h_t (paper: 1, the "
+       "next two samples; larger h makes the prediction harder)"},
       {"batchSize",
        FieldKind::Integer,
        {1, 65536},
@@ -122,14 +128,14 @@ struct Accumulator {
 
 learning::PretrainStats evaluate(const learning::PerceptionNet<float>& net,
                                  const Mat<float>& series, const std::vector<int>& starts,
-                                 int window, learning::TargetMode mode,
+                                 int window, int horizon, learning::TargetMode mode,
                                  const learning::SpatialEncoder<float>* ema) {
   learning::PretrainStats total;
   size_t done = 0;
   for (size_t i = 0; i < starts.size(); i += kEvaluationBatch) {
     const size_t n = std::min<size_t>(kEvaluationBatch, starts.size() - i);
     const std::vector<int> part(starts.begin() + long(i), starts.begin() + long(i + n));
-    const auto batch = learning::make_window_batch(series, part, window, kFuture);
+    const auto batch = learning::make_window_batch(series, part, window, kFuture, true, horizon);
     const learning::PretrainStats s = learning::pretrain_evaluate(net, batch, mode, ema);
     total.loss += s.loss * double(n), total.cosine1 += s.cosine1 * double(n);
     total.cosine2 += s.cosine2 * double(n), total.collapse += s.collapse * double(n);
@@ -180,6 +186,7 @@ json readCheckpoint(const std::string& out, std::string& used, std::ostream& pro
 
 json PretrainConfig::toJson() const {
   return {{"window", window},
+          {"horizon", horizon},
           {"batchSize", batchSize},
           {"chunks", chunks},
           {"steps", steps},
@@ -203,6 +210,7 @@ PretrainConfig parsePretrainConfig(const json& j, const std::string& source) {
   FieldReader r(j, pretrainFields(), source);
   PretrainConfig c;
   r.integer("window", c.window);
+  r.integer("horizon", c.horizon);
   r.integer("batchSize", c.batchSize);
   r.integer("chunks", c.chunks);
   r.integer("steps", c.steps);
@@ -280,11 +288,13 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   const int frames = series.frames();
   const int validationFrames = int(std::llround(config.validationFraction * frames));
   const int trainFrames = frames - validationFrames;
-  const int span = config.window + kFuture;
+  const int span = config.window + config.horizon * kFuture;
   if (trainFrames < span)
     throw TrainingError(options.data + ": a window of " + std::to_string(config.window) +
-                        " frames plus " + std::to_string(kFuture) + " targets needs " +
-                        std::to_string(span) + " frames, the training split has " +
+                        " frames plus " + std::to_string(kFuture) + " targets" +
+                        (config.horizon > 1 ? " " + std::to_string(config.horizon) + " frames apart"
+                                            : std::string()) +
+                        " needs " + std::to_string(span) + " frames, the training split has " +
                         std::to_string(trainFrames) + " (" + std::to_string(frames) +
                         " samples, validationFraction " + formatNumber(config.validationFraction) +
                         ")");
@@ -354,9 +364,10 @@ PretrainResult runPretrain(const PretrainOptions& options) {
 
   progress << "pretrain: " << options.data << ": " << trainFrames << " training frames, "
            << validationFrames << " validation frames (" << validationStarts.size()
-           << " windows scored), window " << config.window << ", batch " << config.batchSize << " ("
-           << config.chunks << " runs of " << config.batchSize / config.chunks << "), "
-           << schedule.batchesPerEpoch() << " batches per epoch, target " << config.target << "\n";
+           << " windows scored), window " << config.window << ", horizon " << config.horizon
+           << ", batch " << config.batchSize << " (" << config.chunks << " runs of "
+           << config.batchSize / config.chunks << "), " << schedule.batchesPerEpoch()
+           << " batches per epoch, target " << config.target << "\n";
 
   const auto saveCheckpoint = [&]() {
     json ck = {{"format", kCheckpointFormat},
@@ -381,7 +392,7 @@ PretrainResult runPretrain(const PretrainOptions& options) {
     }
     const Stopwatch validationClock;
     const learning::PretrainStats v =
-        evaluate(net, validation, validationStarts, config.window, mode,
+        evaluate(net, validation, validationStarts, config.window, config.horizon, mode,
                  mode == learning::TargetMode::kEma ? &emaTarget : nullptr);
     line["val_loss"] = v.loss;
     line["val_cos1"] = v.cosine1;
@@ -409,8 +420,8 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   while (step < config.steps) {
     const double lr = learningRateAt(config, step);
     adam.set_lr(0, lr);
-    const auto batch =
-        learning::make_window_batch(train, schedule.next(rng), config.window, kFuture);
+    const auto batch = learning::make_window_batch(train, schedule.next(rng), config.window,
+                                                   kFuture, true, config.horizon);
     adam.zero_grad();
     const learning::PretrainStats s = learning::pretrain_forward_backward(
         net, batch, mode, mode == learning::TargetMode::kEma ? &emaTarget : nullptr);

@@ -23,6 +23,7 @@ namespace perceptfoam {
 
 struct PretrainConfig {
   int window = 100;
+  int horizon = 1;  // frames from h_t to z_{t+h} and on to z_{t+2h} (paper: 1)
   int batchSize = 128;
   int chunks = 4;
   int steps = 3000;

@@ -27,18 +27,27 @@ struct WindowBatch {
   std::vector<int> target_frame;  // [k * B + b] -> column of `frames` (target k of window b)
 };
 
-// Windows of a (taps, T) series: window `starts[b]` covers frames s .. s+w-1, its targets
-// s+w .. s+w+future-1.
+// Windows of a (taps, T) series: window `starts[b]` covers frames s .. s+w-1, its targets are
+// `horizon` frames apart after its last frame: s+w-1 + horizon * k for k = 1 .. future
+// (horizon 1: the frames right after the window, s+w .. s+w+future-1).
 template <typename T>
 WindowBatch<T> make_window_batch(const Mat<T>& series, const std::vector<int>& starts, int window,
-                                 int future = 0, bool share_frames = true) {
+                                 int future = 0, bool share_frames = true, int horizon = 1) {
   if (window < 1) throw std::invalid_argument("make_window_batch: window must be >= 1");
-  const int span = window + future;
+  if (horizon < 1) throw std::invalid_argument("make_window_batch: horizon must be >= 1");
+  const int span = window + horizon * future;  // frames from a window's first to its last target
   for (int s : starts)
     if (s < 0 || s + span > series.cols())
       throw std::out_of_range("make_window_batch: window starting at frame " + std::to_string(s) +
                               " needs " + std::to_string(span) + " frames, the series has " +
                               std::to_string(series.cols()));
+  // offset[i]: frame i of a window (inputs, then targets) relative to the window's start
+  std::vector<int> offset(static_cast<size_t>(window + future));
+  for (int i = 0; i < window; ++i) offset[static_cast<size_t>(i)] = i;
+  for (int k = 1; k <= future; ++k)
+    offset[static_cast<size_t>(window + k - 1)] = window - 1 + horizon * k;
+  const int used = window + future;  // frames a window uses
+
   WindowBatch<T> out;
   out.window = window;
   out.batch = static_cast<int>(starts.size());
@@ -58,7 +67,7 @@ WindowBatch<T> make_window_batch(const Mat<T>& series, const std::vector<int>& s
     const int last = *std::max_element(starts.begin(), starts.end()) + span;
     column_of.assign(static_cast<size_t>(last - first), -1);
     for (int s : starts)
-      for (int i = 0; i < span; ++i) column_of[static_cast<size_t>(s + i - first)] = 0;
+      for (int o : offset) column_of[static_cast<size_t>(s + o - first)] = 0;
     int columns = 0;
     for (int& c : column_of)
       if (c == 0) c = columns++;
@@ -66,17 +75,17 @@ WindowBatch<T> make_window_batch(const Mat<T>& series, const std::vector<int>& s
     for (size_t i = 0; i < column_of.size(); ++i)
       if (column_of[i] >= 0) out.frames.col(column_of[i]) = series.col(first + static_cast<int>(i));
   } else {
-    out.frames.resize(series.rows(), static_cast<Eigen::Index>(span) * B);
+    out.frames.resize(series.rows(), static_cast<Eigen::Index>(used) * B);
   }
   for (int b = 0; b < B; ++b)
-    for (int i = 0; i < span; ++i) {
-      const int s = starts[static_cast<size_t>(b)];
+    for (int i = 0; i < used; ++i) {
+      const int frame = starts[static_cast<size_t>(b)] + offset[static_cast<size_t>(i)];
       int column;
       if (share_frames) {
-        column = column_of[static_cast<size_t>(s + i - first)];
+        column = column_of[static_cast<size_t>(frame - first)];
       } else {
         column = i * B + b;  // time-major copies
-        out.frames.col(column) = series.col(s + i);
+        out.frames.col(column) = series.col(frame);
       }
       if (i < window)
         out.input_frame[static_cast<size_t>(i) * B + b] = column;

@@ -90,6 +90,26 @@ TEST(Pretrain, LossesFiniteAndFallingWeightsLoadBack) {
   }
 }
 
+// horizon h: the targets are z_{t+h}, z_{t+2h}. The wave is still predictable that far ahead, so
+// the loss falls; the manifest and the progress line record h.
+TEST(Pretrain, HorizonPredictsFartherFramesAndIsRecorded) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 400, 0.3);
+  json config = tinyPretrainConfig();
+  config["steps"] = 60;
+  config["horizon"] = 5;
+  std::ostringstream log;
+  runPretrain(pretrainOptions(folder.file("train.h5"), folder.file("run"),
+                              writeConfig(folder, "pretrain.json", config), log));
+  const auto lines = readJsonLines(folder.file("run/loss.jsonl"));
+  ASSERT_EQ(lines.size(), 13u);
+  EXPECT_LT(lines.back()["val_loss"].get<double>(), lines.front()["val_loss"].get<double>() - 0.3)
+      << log.str();
+  const json manifest = learning::read_json_file(folder.file("run/manifest.json"));
+  EXPECT_EQ(manifest["config"]["horizon"], 5);
+  EXPECT_NE(log.str().find("window 8, horizon 5"), std::string::npos) << log.str();
+}
+
 // Run 40 steps straight; or stop at 27 (checkpoint at 20, log lines to 25 as a kill would leave
 // them) and resume: the loss log and the weights are the same bytes.
 TEST(Pretrain, KilledAndResumedRunEqualsUninterruptedBitForBit) {
@@ -168,6 +188,8 @@ TEST(Pretrain, ConfigErrorsNameFileFieldAndRange) {
   EXPECT_EQ(error({{"validationFraction", 0.95}}),
             "pretrain.json: field 'validationFraction' = 0.95 is out of range [0, 0.9]");
   EXPECT_EQ(error({{"window", 2.5}}), "pretrain.json: field 'window' must be an integer");
+  EXPECT_EQ(error({{"horizon", 0}}),
+            "pretrain.json: field 'horizon' = 0 is out of range [1, 10000]");
   EXPECT_EQ(error({{"target", "byol"}}),
             "pretrain.json: field 'target' = \"byol\" is not allowed (one of: stop_gradient, ema, "
             "full_gradient)");
@@ -178,7 +200,7 @@ TEST(Pretrain, ConfigErrorsNameFileFieldAndRange) {
   EXPECT_EQ(error({{"seed", -1}}),
             "pretrain.json: field 'seed' = -1 is out of range (integer >= 0)");
   EXPECT_NE(error({{"windw", 10}})
-                .find("pretrain.json: unknown field 'windw' (allowed: window, batchSize"),
+                .find("pretrain.json: unknown field 'windw' (allowed: window, horizon, batchSize"),
             std::string::npos);
   EXPECT_EQ(error(json::array()), "pretrain.json: the config must be a JSON object");
   EXPECT_EQ(parsePretrainConfig(json::object(), "x").toJson(), PretrainConfig{}.toJson());
@@ -213,6 +235,11 @@ TEST(Pretrain, BadDataSetsGiveErrorsNamingTheFile) {
       folder.file("short.h5") +
           ": a window of 100 frames plus 2 targets needs 102 frames, the training split has 54 (60 "
           "samples, validationFraction 0.1)");
+  EXPECT_EQ(
+      run(folder.file("short.h5"), {{"window", 8}, {"horizon", 30}}),
+      folder.file("short.h5") +
+          ": a window of 8 frames plus 2 targets 30 frames apart needs 68 frames, the training "
+          "split has 54 (60 samples, validationFraction 0.1)");
   EXPECT_NE(run(folder.file("short.h5"), {{"window", 8}, {"validationFraction", 0.1}})
                 .find("short.h5: the validation split has 6 frames, a window needs 10"),
             std::string::npos);

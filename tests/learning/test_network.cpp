@@ -311,6 +311,32 @@ TEST(WindowBatch, LayoutAndClearErrors) {
                std::invalid_argument);
 }
 
+TEST(WindowBatch, HorizonSpacesTheTargetsAndKeepsOnlyTheFramesUsed) {
+  const Mat<float> series = wave_series<float>(40, 41);
+  // window 4 from frame 2 (frames 2..5), horizon 10: targets 15 and 25
+  const auto b = make_window_batch(series, {2, 3}, 4, 2, true, 10);
+  EXPECT_EQ(b.frames.cols(), 5 + 4);  // inputs 2..6, targets 15, 16, 25, 26
+  EXPECT_EQ(b.input_frame, (std::vector<int>{0, 1, 1, 2, 2, 3, 3, 4}));
+  ASSERT_EQ(b.target_frame.size(), 4u);
+  const int k1w0 = b.target_frame[0], k1w1 = b.target_frame[1];
+  const int k2w0 = b.target_frame[2], k2w1 = b.target_frame[3];
+  EXPECT_EQ(b.frames.col(k1w0), series.col(15));
+  EXPECT_EQ(b.frames.col(k1w1), series.col(16));
+  EXPECT_EQ(b.frames.col(k2w0), series.col(25));
+  EXPECT_EQ(b.frames.col(k2w1), series.col(26));
+  // the plain layout holds the same frames, inputs then targets, time-major
+  const auto plain = make_window_batch(series, {2, 3}, 4, 2, false, 10);
+  EXPECT_EQ(plain.frames.cols(), 2 * 6);
+  EXPECT_EQ(plain.frames.col(plain.target_frame[3]), series.col(26));
+  // horizon 1 is the old layout: targets right after the window
+  EXPECT_EQ(make_window_batch(series, {2, 3}, 4, 2, true, 1).target_frame,
+            (std::vector<int>{4, 5, 5, 6}));
+  // a window needs w + horizon * future frames
+  EXPECT_NO_THROW(make_window_batch(series, {16}, 4, 2, true, 10));  // last target 39
+  EXPECT_THROW(make_window_batch(series, {17}, 4, 2, true, 10), std::out_of_range);
+  EXPECT_THROW(make_window_batch(series, {0}, 4, 2, true, 0), std::invalid_argument);
+}
+
 TEST(Threads, GradientsAreBitIdenticalForOneAndTwoThreads) {
   const Mat<float> series = wave_series<float>(200, 31);
   std::vector<Mat<float>> grads[2];

@@ -40,6 +40,14 @@ std::string fixed(double value, int digits) {
   return text;
 }
 
+// Up to `digits` significant digits: dt 0.0111111 rather than 0.011111111111111112.
+std::string significant(double value, int digits) {
+  if (!std::isfinite(value)) return "-";
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*g", digits, value);
+  return text;
+}
+
 std::string percent(std::optional<double> value) {
   if (!value || !std::isfinite(*value)) return "-";
   char text[64];
@@ -217,8 +225,8 @@ std::string validationTableMarkdown(const ValidationReport& report) {
   for (const ValidationCaseResult& c : report.cases) {
     const double perUnit = c.duration > 0 ? c.wallSeconds / c.duration : kNaN;
     const std::string head = "| " + c.name + " | " + c.preset + " | " + std::to_string(c.cells) +
-                             " | " + formatNumber(c.deltaT) + " | " + fixed(c.duration, 1) + " (" +
-                             fixed(c.stats.transient, 1) + ") | " +
+                             " | " + significant(c.deltaT, 6) + " | " + fixed(c.duration, 1) +
+                             " (" + fixed(c.stats.transient, 1) + ") | " +
                              std::to_string(c.stats.periods) + " | " + fixed(c.wallSeconds, 0) +
                              " (" + fixed(perUnit, 1) + ") | ";
     for (const ValidationQuantity& q : c.quantities) {

@@ -63,6 +63,14 @@ TEST(ValidationTable, ComparesWithThePaperAndTheTargets) {
             std::string::npos)
       << md;
 
+  // the medium preset's dt 1/90 prints with 6 significant digits, not 17
+  ValidationReport medium;
+  medium.cases.push_back(result("cylinder100", "cylinder100", 1.34, 0.33, 0.162));
+  medium.cases[0].deltaT = 1.0 / 90;
+  EXPECT_NE(validationTableMarkdown(medium).find("| 8256 | 0.0111111 | 150.0 (75.0) |"),
+            std::string::npos)
+      << validationTableMarkdown(medium);
+
   const nlohmann::json j = validationTableJson(report);
   EXPECT_EQ(j.at("format"), "perceptfoam validation v1");
   ASSERT_EQ(j.at("cases").size(), 2u);

@@ -8,6 +8,9 @@
 # Run it again after a kill or at the next session: finished stages are skipped, unfinished
 # ones resume from their checkpoints. Everything goes under runs/reduced/ (RUNS to change).
 #   tools/reproduce_reduced.sh [stage ...]      stages: data pretrain perceive rl (default: all)
+# Stage `horizon` (not in the default list) is the experiment of docs/pretrain-perceive.md:
+# pretraining with targets z_{t+H}, z_{t+2H} (HORIZON, default 10 = 1 unit) instead of the next
+# two samples, then the perception comparison with that encoder (RUNS/pretrain-hH, perceive-hH).
 # Environment: JOBS (default 2: one serial solver per core), SEEDS (default 3), DATASETS (the
 # data-set folder, default RUNS/datasets).
 set -euo pipefail
@@ -53,7 +56,7 @@ for stage in "${stages[@]}"; do
     perceive)
       if [ ! -f "$RUNS/perceive/summary.json" ]; then
         $D perceive --train "$DATASETS/train.h5" \
-          --test "$RUNS"/datasets/test{1,2,3,4}.h5 \
+          --test "$DATASETS"/test{1,2,3,4}.h5 \
           --pretrained "$RUNS/pretrain/encoder.json" --out "$RUNS/perceive" --seeds "$SEEDS"
       fi
       log "perception done: $RUNS/perceive/summary.json"
@@ -65,6 +68,21 @@ for stage in "${stages[@]}"; do
         --out "$RUNS/rl" --repeats "$SEEDS" --resume
       log "rl done: $RUNS/rl/summary.json, $RUNS/rl/rl.png"
       ;;
-    *) echo "reproduce: unknown stage '$stage' (data pretrain perceive rl)" >&2; exit 2 ;;
+    horizon)
+      H=${HORIZON:-10}
+      echo "{\"horizon\": $H}" > "$RUNS/pretrain-h$H.json"
+      if [ ! -f "$RUNS/pretrain-h$H/summary.json" ]; then
+        resume=()
+        [ -f "$RUNS/pretrain-h$H/checkpoint.json" ] && resume=(--resume)
+        $D pretrain --data "$DATASETS/train.h5" --out "$RUNS/pretrain-h$H" \
+          --config "$RUNS/pretrain-h$H.json" "${resume[@]}"
+      fi
+      if [ ! -f "$RUNS/perceive-h$H/summary.json" ]; then
+        $D perceive --train "$DATASETS/train.h5" --test "$DATASETS"/test{1,2,3,4}.h5 \
+          --pretrained "$RUNS/pretrain-h$H/encoder.json" --out "$RUNS/perceive-h$H" --seeds "$SEEDS"
+      fi
+      log "horizon $H done: $RUNS/perceive-h$H/summary.json"
+      ;;
+    *) echo "reproduce: unknown stage '$stage' (data pretrain perceive rl horizon)" >&2; exit 2 ;;
   esac
 done

@@ -3,7 +3,7 @@
 a Markdown gallery (OUT/README.md) that also lists what is still missing and why.
 
     tools/make_figures.py --out docs/figures/reduced \\
-        [--datasets runs/datasets/reduced] [--validation runs/validation/small] \\
+        [--datasets runs/datasets/reduced] [--validation runs/validation/small [more ...]] \\
         [--pretrain runs/pretrain/reduced] [--perceive runs/perceive/reduced] \\
         [--rl runs/rl/reduced] [--sensitivity-data runs/datasets/reduced/test1.h5]
 
@@ -46,8 +46,10 @@ def latest_time(case):
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", required=True)
-    for name in ("datasets", "validation", "pretrain", "perceive", "rl", "sensitivity-data"):
+    for name in ("datasets", "pretrain", "perceive", "rl", "sensitivity-data"):
         p.add_argument("--" + name)
+    p.add_argument("--validation", nargs="+", help="driver validate folders (the first one's "
+                   "figures keep their names, later ones are prefixed with the folder's name)")
     a = p.parse_args()
     os.makedirs(a.out, exist_ok=True)
     made, missing = [], []
@@ -87,12 +89,26 @@ def main():
          "vorticity, randomly moving obstacle (train)")
     mesh(d and os.path.join(d, "test4"), "mesh_two_cylinders.png",
          "overset mesh of the two-cylinder case (test4)")
-    if a.validation and os.path.isdir(os.path.join(a.validation, "figures")):
-        for png in sorted(glob.glob(os.path.join(a.validation, "figures", "*.png"))):
-            copy(png, "validation_" + os.path.basename(png),
-                 "validation: " + os.path.basename(png)[:-4])
-    else:
-        missing.append(("validation_*.png", f"{a.validation}/figures not found"))
+    # Validation folders: the first one's figures as validation_<name>.png, a later one's as
+    # validation_<folder>_<name>.png (e.g. --validation runs/validation/small
+    # runs/validation/convergence). The mesh-convergence figure is listed as missing until one
+    # of them has it.
+    have_convergence = False
+    if not a.validation:
+        missing.append(("validation_*.png", "no --validation folder given"))
+    for i, folder in enumerate(a.validation or []):
+        figures = sorted(glob.glob(os.path.join(folder, "figures", "*.png")))
+        if not figures:
+            missing.append((f"validation figures of {folder}", f"{folder}/figures not found"))
+        prefix = "validation_" + ("" if i == 0 else os.path.basename(os.path.normpath(folder)) + "_")
+        for png in figures:
+            name = os.path.basename(png)[:-4]
+            have_convergence = have_convergence or name == "convergence"
+            copy(png, prefix + name + ".png",
+                 f"validation ({os.path.basename(os.path.normpath(folder))}): {name}")
+    if not have_convergence:
+        missing.append(("validation_convergence.png", "no --validation folder has "
+                        "figures/convergence.png (driver validate --cases convergence)"))
     copy(a.pretrain and os.path.join(a.pretrain, "loss.png"), "pretrain_loss.png",
          "pretraining losses")
     copy(a.perceive and os.path.join(a.perceive, "errors.png"), "perceive_errors.png",

@@ -8,7 +8,9 @@
 
 #include "driver/dataset.hpp"
 #include "driver/manifest.hpp"
+#include "driver/process.hpp"
 #include "driver/validation.hpp"
+#include "tests/driver/test_util.hpp"
 #include "tests/solver/solver_test_support.hpp"
 
 namespace perceptfoam {
@@ -66,6 +68,22 @@ TEST(Validation, ShortSingleAndOscillatingCylinderRunsGiveATable) {
     EXPECT_TRUE(fs::exists(options.outDir / "figures" / figure))
         << figure << ": see " << (options.outDir / "plot.log").string();
   }
+
+  // The gallery command takes the suite's figures and lists the mesh-convergence figure, which
+  // this run does not make, as missing.
+  const fs::path gallery = options.outDir / "gallery";
+  ASSERT_TRUE(captureOutput({"/usr/bin/python3",
+                             std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/make_figures.py",
+                             "--out", gallery.string(), "--validation", options.outDir.string()},
+                            300)
+                  .has_value())
+      << "tools/make_figures.py failed";
+  const std::string readme = readText((gallery / "README.md").string());
+  EXPECT_NE(readme.find("](validation_cylinder100.png)"), std::string::npos) << readme;
+  EXPECT_TRUE(fs::exists(gallery / "validation_oscillating.png")) << readme;
+  EXPECT_NE(readme.find("- `validation_convergence.png`: no --validation folder has"),
+            std::string::npos)
+      << readme;
 
   // Running the same command again resumes: nothing is re-simulated, the numbers are the same.
   options.plots = false;

@@ -64,7 +64,7 @@ def main():
     def flow(case, name, caption):
         time = latest_time(case) if case and os.path.isdir(case) else None
         if time is None:
-            missing.append((name, f"{case}: no written time"))
+            missing.append((name, f"{case}: no written time" if case else "no --datasets given"))
             return
         result = subprocess.run(["/usr/bin/python3", os.path.join(HERE, "plot_flow.py"), case,
                                  time, os.path.join(a.out, name),
@@ -77,7 +77,8 @@ def main():
 
     def mesh(case, name, caption):
         if not (case and os.path.isdir(os.path.join(case, "constant", "polyMesh"))):
-            missing.append((name, f"{case}: no constant/polyMesh"))
+            missing.append((name, f"{case}: no constant/polyMesh" if case else
+                            "no --datasets given"))
             return
         import plot_validation  # matplotlib and h5py: only when a mesh is drawn
         plot_validation.plot_mesh(case, caption, os.path.join(a.out, name))

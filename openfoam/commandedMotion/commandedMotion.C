@@ -136,8 +136,12 @@ void Foam::solidBodyMotionFunctions::commandedMotion::updateCommands(scalar t) c
     label state = 0;  // 0 covered/not waiting, 1 keep waiting, 2 timed out
     List<scalar> flat;
     if (Pstream::master()) {
+      // While waiting, read the file on every poll, not only when its time stamp changes: the
+      // kernel stamps a file when a write begins, so a read during the driver's append can see
+      // the new stamp but not yet the new line, and that line would then never be read (a
+      // deadlock: solver and driver each waiting for the other; seen once in ~1,000 RL moves).
       const double modTime = highResLastModified(commandFile_);
-      if (modTime != fileModTime_) {
+      if (modTime != fileModTime_ || announced) {
         DynamicList<moveCommand> fresh;
         const bool exists = parseFile(fresh);
         if (!exists && !waitForCommands_) {

@@ -101,12 +101,12 @@ def main():
         figures = sorted(glob.glob(os.path.join(folder, "figures", "*.png")))
         if not figures:
             missing.append((f"validation figures of {folder}", f"{folder}/figures not found"))
-        prefix = "validation_" + ("" if i == 0 else os.path.basename(os.path.normpath(folder)) + "_")
+        label = os.path.basename(os.path.normpath(folder))
+        prefix = "validation_" + ("" if i == 0 else label + "_")
         for png in figures:
             name = os.path.basename(png)[:-4]
             have_convergence = have_convergence or name == "convergence"
-            copy(png, prefix + name + ".png",
-                 f"validation ({os.path.basename(os.path.normpath(folder))}): {name}")
+            copy(png, prefix + name + ".png", f"validation ({label}): {name}")
     if not have_convergence:
         missing.append(("validation_convergence.png", "no --validation folder has "
                         "figures/convergence.png (driver validate --cases convergence)"))

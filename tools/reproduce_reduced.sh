@@ -15,7 +15,7 @@
 # data-set folder, default RUNS/datasets).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-D=build/driver/driver
+D=${DRIVER:-build/driver/driver}  # DRIVER: another build, or a stand-in to see the commands
 RUNS=${RUNS:-runs/reduced}
 DATASETS=${DATASETS:-$RUNS/datasets}
 JOBS=${JOBS:-2}
@@ -25,6 +25,24 @@ stages=("$@")
 [ -x "$D" ] || { echo "reproduce: build first (tools/test.sh or cmake --build build)" >&2; exit 1; }
 mkdir -p "$RUNS"
 log() { echo "reproduce [$(date -u +%H:%M:%S)]: $*"; }
+
+# pretrain OUT [driver options...]: pretrains into OUT unless it has finished (summary.json is
+# written at the end); resumes from its checkpoint after a kill.
+pretrain() {
+  local out=$1
+  shift
+  [ -f "$out/summary.json" ] && return 0
+  local resume=()
+  [ -f "$out/checkpoint.json" ] && resume=(--resume)
+  $D pretrain --data "$DATASETS/train.h5" --out "$out" "$@" "${resume[@]}"
+}
+
+# perceive ENCODER OUT: the SEEDS-seed perception comparison with the pretrained ENCODER.
+perceive() {
+  [ -f "$2/summary.json" ] && return 0
+  $D perceive --train "$DATASETS/train.h5" --test "$DATASETS"/test{1,2,3,4}.h5 \
+    --pretrained "$1" --out "$2" --seeds "$SEEDS"
+}
 
 for stage in "${stages[@]}"; do
   case "$stage" in
@@ -45,20 +63,11 @@ for stage in "${stages[@]}"; do
       log "data sets done"
       ;;
     pretrain)
-      # summary.json is written when the run has finished.
-      if [ ! -f "$RUNS/pretrain/summary.json" ]; then
-        resume=()
-        [ -f "$RUNS/pretrain/checkpoint.json" ] && resume=(--resume)
-        $D pretrain --data "$DATASETS/train.h5" --out "$RUNS/pretrain" "${resume[@]}"
-      fi
+      pretrain "$RUNS/pretrain"
       log "pretraining done: $RUNS/pretrain/encoder.json"
       ;;
     perceive)
-      if [ ! -f "$RUNS/perceive/summary.json" ]; then
-        $D perceive --train "$DATASETS/train.h5" \
-          --test "$DATASETS"/test{1,2,3,4}.h5 \
-          --pretrained "$RUNS/pretrain/encoder.json" --out "$RUNS/perceive" --seeds "$SEEDS"
-      fi
+      perceive "$RUNS/pretrain/encoder.json" "$RUNS/perceive"
       log "perception done: $RUNS/perceive/summary.json"
       ;;
     rl)
@@ -71,16 +80,8 @@ for stage in "${stages[@]}"; do
     horizon)
       H=${HORIZON:-10}
       echo "{\"horizon\": $H}" > "$RUNS/pretrain-h$H.json"
-      if [ ! -f "$RUNS/pretrain-h$H/summary.json" ]; then
-        resume=()
-        [ -f "$RUNS/pretrain-h$H/checkpoint.json" ] && resume=(--resume)
-        $D pretrain --data "$DATASETS/train.h5" --out "$RUNS/pretrain-h$H" \
-          --config "$RUNS/pretrain-h$H.json" "${resume[@]}"
-      fi
-      if [ ! -f "$RUNS/perceive-h$H/summary.json" ]; then
-        $D perceive --train "$DATASETS/train.h5" --test "$DATASETS"/test{1,2,3,4}.h5 \
-          --pretrained "$RUNS/pretrain-h$H/encoder.json" --out "$RUNS/perceive-h$H" --seeds "$SEEDS"
-      fi
+      pretrain "$RUNS/pretrain-h$H" --config "$RUNS/pretrain-h$H.json"
+      perceive "$RUNS/pretrain-h$H/encoder.json" "$RUNS/perceive-h$H"
       log "horizon $H done: $RUNS/perceive-h$H/summary.json"
       ;;
     *) echo "reproduce: unknown stage '$stage' (data pretrain perceive rl horizon)" >&2; exit 2 ;;

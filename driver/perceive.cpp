@@ -180,9 +180,7 @@ PerceiveConfig parsePerceiveConfig(const json& j, const std::string& source) {
   r.integer("threads", c.threads);
   if (c.head.back() != 1)
     r.fail("field 'head' = " + json(c.head).dump() + " must end with 1 (the obstacle's y)");
-  if (c.batchSize % c.chunks != 0)
-    r.fail("field 'batchSize' = " + std::to_string(c.batchSize) +
-           " must be a multiple of 'chunks' = " + std::to_string(c.chunks));
+  r.requireMultiple("batchSize", c.batchSize, "chunks", c.chunks);
   return c;
 }
 

@@ -228,12 +228,8 @@ PretrainConfig parsePretrainConfig(const json& j, const std::string& source) {
   r.seed("seed", c.seed);
   r.boolean("perTapStandardisation", c.perTapStandardisation);
   r.integer("threads", c.threads);
-  if (c.batchSize % c.chunks != 0)
-    r.fail("field 'batchSize' = " + std::to_string(c.batchSize) +
-           " must be a multiple of 'chunks' = " + std::to_string(c.chunks));
-  if (c.checkpointEvery % c.logEvery != 0)
-    r.fail("field 'checkpointEvery' = " + std::to_string(c.checkpointEvery) +
-           " must be a multiple of 'logEvery' = " + std::to_string(c.logEvery));
+  r.requireMultiple("batchSize", c.batchSize, "chunks", c.chunks);
+  r.requireMultiple("checkpointEvery", c.checkpointEvery, "logEvery", c.logEvery);
   if (c.warmupSteps >= c.steps && c.warmupSteps > 0)
     r.fail("field 'warmupSteps' = " + std::to_string(c.warmupSteps) +
            " must be less than 'steps' = " + std::to_string(c.steps));

@@ -40,6 +40,13 @@ void FieldReader::fail(const std::string& message) const {
   throw TrainingError(source_ + ": " + message);
 }
 
+void FieldReader::requireMultiple(const char* name, int value, const char* divisorName,
+                                  int divisor) const {
+  if (divisor != 0 && value % divisor == 0) return;
+  fail(std::string("field '") + name + "' = " + std::to_string(value) + " must be a multiple of '" +
+       divisorName + "' = " + std::to_string(divisor));
+}
+
 const json* FieldReader::find(const char* name) const {
   auto it = object_.find(name);
   return it == object_.end() ? nullptr : &*it;

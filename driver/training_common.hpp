@@ -49,6 +49,8 @@ class FieldReader {
   void boolean(const char* name, bool& out) const;
   void choice(const char* name, std::string& out) const;
   void intList(const char* name, std::vector<int>& out) const;
+  // Cross-field rule: fails with "field 'a' = 7 must be a multiple of 'b' = 2" unless b | a.
+  void requireMultiple(const char* name, int value, const char* divisorName, int divisor) const;
   [[noreturn]] void fail(const std::string& message) const;
 
  private:

@@ -13,6 +13,7 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
     ValidationOptions validation;
     double transient = -1;
     double oscillationFrequency = -1;
+    double maxCourant = -1;
     bool noPlots = false;
     std::string executor = "local";
   };
@@ -48,6 +49,10 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
                    "Frequency of the in-line oscillation (default: twice cylinder100's measured "
                    "shedding frequency)")
       ->check(CLI::PositiveNumber);
+  CLI::Option* maxCourant = command->add_option(
+      "--max-courant", options->maxCourant,
+      "Courant limit of every case's time step, for a time-step study, in (0, 1] (default: the "
+      "config's 0.5; the table's dt column shows the step it gives)");
   command->add_option("--jobs", v.jobs, "Cases run side by side (one serial solver per core)")
       ->check(CLI::Range(1, 64));
   command
@@ -58,10 +63,11 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
                       "Where the solvers run: local (default), slurm (one job per case), or a "
                       "JSON file of an executor section (docs/cluster.md)");
   command->add_flag("--no-plots", options->noPlots, "Skip tools/plot_validation.py");
-  command->callback([options, commandLine]() {
+  command->callback([options, commandLine, maxCourant]() {
     ValidationOptions run = options->validation;
     if (options->transient >= 0) run.transient = options->transient;
     if (options->oscillationFrequency > 0) run.oscillationFrequency = options->oscillationFrequency;
+    if (maxCourant->count() > 0) run.maxCourant = options->maxCourant;  // range: runValidation
     run.plots = !options->noPlots;
     run.executor = executorFromOption(options->executor);
     run.commandLine = commandLine;

@@ -95,11 +95,12 @@ ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, do
   if (fs::exists(caseDir / "perceptfoam.json")) {
     const nlohmann::json existing = readJsonFile((caseDir / "perceptfoam.json").string());
     if (existing.at("config") != wanted) {
-      throw std::runtime_error(caseDir.string() +
-                               " holds a case with another config (other --preset, --duration or "
-                               "oscillation frequency?); remove it or choose another --out "
-                               "(existing: " +
-                               existing.at("config").dump() + ")");
+      throw std::runtime_error(
+          caseDir.string() +
+          " holds a case with another config (other --preset, --duration, "
+          "--max-courant or oscillation frequency?); remove it or choose another --out "
+          "(existing: " +
+          existing.at("config").dump() + ")");
     }
   } else {
     writeCase(config, caseDir, defaultCaseWriterOptions());
@@ -141,16 +142,6 @@ ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, do
   return result;
 }
 
-nlohmann::json baseConfig(const std::string& preset, const std::string& geometry, double Re,
-                          double duration) {
-  return {{"preset", preset},
-          {"geometry", geometry},
-          {"Re", Re},
-          {"endTime", duration},
-          {"writeInterval", std::min(10.0, duration)},
-          {"obstacle", {{"mode", "fixed"}}}};
-}
-
 std::vector<std::string> convergencePresets(const ValidationOptions& options) {
   if (!options.convergencePresets.empty()) {
     if (options.convergencePresets.size() != 2) {
@@ -174,6 +165,19 @@ std::vector<std::string> convergencePresets(const ValidationOptions& options) {
 }
 
 }  // namespace
+
+nlohmann::json validationCaseConfig(const ValidationOptions& options, const std::string& preset,
+                                    const std::string& geometry, double Re) {
+  nlohmann::json config = {{"preset", preset},
+                           {"geometry", geometry},
+                           {"Re", Re},
+                           {"endTime", options.duration},
+                           {"writeInterval", std::min(10.0, options.duration)},
+                           {"obstacle", {{"mode", "fixed"}}}};
+  // Only when asked for, so that a default suite's case configs stay those of earlier runs.
+  if (options.maxCourant) config["maxCourant"] = *options.maxCourant;
+  return config;
+}
 
 std::optional<double> ValidationQuantity::relativeError() const {
   if (!paper || !std::isfinite(measured)) return std::nullopt;
@@ -335,6 +339,10 @@ ValidationReport runValidation(const ValidationOptions& options) {
   if (options.oscillationFrequency && !(*options.oscillationFrequency > 0)) {
     throw ConfigError("validate: --oscillation-frequency must be > 0");
   }
+  if (options.maxCourant && !(*options.maxCourant > 0 && *options.maxCourant <= 1)) {
+    throw ConfigError("validate: --max-courant = " + formatNumber(*options.maxCourant) +
+                      " must be in (0, 1]");
+  }
   meshPreset(options.preset);
   std::vector<std::string> names = validationCaseNames(options.cases);
   const bool wantOscillating = std::find(names.begin(), names.end(), "oscillating") != names.end();
@@ -352,12 +360,12 @@ ValidationReport runValidation(const ValidationOptions& options) {
     if (name.rfind("cylinder", 0) == 0) {
       const double Re = std::stod(name.substr(8));
       jobs.push_back({name, name, "single fixed cylinder, Re " + formatNumber(Re),
-                      baseConfig(options.preset, "singleCylinder", Re, options.duration)});
+                      validationCaseConfig(options, options.preset, "singleCylinder", Re)});
     } else if (name == "convergence") {
       for (const std::string& preset : convergencePresets(options)) {
         jobs.push_back({"convergence-" + preset, "convergence",
                         "two fixed cylinders 6 D apart, Re 100, agent forces, preset " + preset,
-                        baseConfig(preset, "twoCylinder", 100, options.duration)});
+                        validationCaseConfig(options, preset, "twoCylinder", 100)});
       }
     }
   }
@@ -367,7 +375,7 @@ ValidationReport runValidation(const ValidationOptions& options) {
     jobs.push_back({"oscillating", "oscillating",
                     "single cylinder, Re 100, in-line oscillation A = 0.14 D at twice the "
                     "shedding frequency",
-                    baseConfig(options.preset, "singleCylinder", 100, options.duration)});
+                    validationCaseConfig(options, options.preset, "singleCylinder", 100)});
   }
   for (Job& job : jobs) parseCaseConfig(job.config, "validate " + job.name);  // fail early
 
@@ -447,6 +455,7 @@ ValidationReport runValidation(const ValidationOptions& options) {
                           {"transient", transient},
                           {"jobs", options.jobs}};
   if (options.oscillationFrequency) suite["oscillationFrequency"] = *options.oscillationFrequency;
+  if (options.maxCourant) suite["maxCourant"] = *options.maxCourant;
   report.manifest = makeManifest(suite, std::nullopt, options.commandLine);
 
   std::string failed;

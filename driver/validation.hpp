@@ -90,7 +90,9 @@ struct ValidationOptions {
   double duration = 150;                        // simulated units of each case
   std::optional<double> transient;              // discarded start; default duration / 2
   std::optional<double> oscillationFrequency;   // default: 2 x cylinder100's measured frequency
-  int jobs = 1;  // cases watched side by side (local: one serial solver per core)
+  std::optional<double>
+      maxCourant;  // every case's Courant limit (time-step study); default: config's
+  int jobs = 1;    // cases watched side by side (local: one serial solver per core)
   double stallTimeout = 600;
   // Where the solvers run; on SLURM each case is one job (not an array: the oscillating case
   // needs cylinder100's measured frequency first).
@@ -98,6 +100,11 @@ struct ValidationOptions {
   bool plots = true;  // run tools/plot_validation.py
   std::vector<std::string> commandLine;
 };
+
+// The case config of one validation run (what `gen-case` gets): preset, geometry, Re, the suite's
+// duration and, when set, its Courant limit.
+nlohmann::json validationCaseConfig(const ValidationOptions& options, const std::string& preset,
+                                    const std::string& geometry, double Re);
 
 // The case names of the suite, checked (throws ConfigError for an unknown one).
 std::vector<std::string> validationCaseNames(const std::vector<std::string>& requested);

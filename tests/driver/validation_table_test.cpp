@@ -130,6 +130,30 @@ TEST(ValidationCases, NamesAreCheckedAndOrdered) {
   }
 }
 
+TEST(ValidationCases, MaxCourantReachesEveryCaseConfigOnlyWhenSet) {
+  ValidationOptions options;
+  options.duration = 80;
+  const nlohmann::json plain = validationCaseConfig(options, "medium", "singleCylinder", 100);
+  EXPECT_FALSE(plain.contains("maxCourant"));  // earlier suites' folders stay resumable
+  EXPECT_DOUBLE_EQ(plain.at("endTime").get<double>(), 80);
+  options.maxCourant = 0.25;
+  const CaseConfig halved =
+      parseCaseConfig(validationCaseConfig(options, "medium", "twoCylinder", 100), "test");
+  EXPECT_DOUBLE_EQ(halved.maxCourant, 0.25);
+  EXPECT_DOUBLE_EQ(parseCaseConfig(plain, "test").maxCourant, 0.5);
+
+  options.outDir = "unused";
+  options.maxCourant = 1.5;
+  try {
+    runValidation(options);
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("--max-courant = 1.5 must be in (0, 1]"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(InlineOscillation, ConfigRangesAreChecked) {
   auto parse = [](const std::string& text) {
     return parseCaseConfig(nlohmann::json::parse(text), "osc.json");

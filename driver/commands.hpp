@@ -16,6 +16,7 @@ void addGenCaseCommand(CLI::App& app, const CommandLine& commandLine);
 void addSimulateCommand(CLI::App& app, const CommandLine& commandLine);
 void addDataSetCommand(CLI::App& app, const CommandLine& commandLine);
 void addValidateCommand(CLI::App& app, const CommandLine& commandLine);
+void addWakeStatsCommand(CLI::App& app);
 void addPretrainCommand(CLI::App& app, const CommandLine& commandLine);
 void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine);
 void addRlCommand(CLI::App& app, const CommandLine& commandLine);

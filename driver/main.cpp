@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   perceptfoam::addSimulateCommand(app, commandLine);
   perceptfoam::addDataSetCommand(app, commandLine);
   perceptfoam::addValidateCommand(app, commandLine);
+  perceptfoam::addWakeStatsCommand(app);
   perceptfoam::addPretrainCommand(app, commandLine);
   perceptfoam::addPerceiveCommand(app, commandLine);
   perceptfoam::addRlCommand(app, commandLine);

@@ -1,4 +1,6 @@
-// The solver validation subcommand: validate (SPEC section 8, see validation.hpp).
+// The solver validation subcommands: validate (SPEC section 8, see validation.hpp) and wake-stats
+// (the same estimators on one case folder, finished or still running).
+#include <cstdio>
 #include <iostream>
 #include <memory>
 
@@ -74,6 +76,40 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
     // The table and figures are those of OUT as a whole: one validate per OUT.
     const RunLock lock(run.outDir.string(), commandLine);
     runValidation(run);
+  });
+}
+
+void addWakeStatsCommand(CLI::App& app) {
+  struct Options {
+    std::string caseDir;
+    double from = 0, to = 0;
+    bool json = false;
+  };
+  auto options = std::make_shared<Options>();
+  CLI::App* command = app.add_subcommand(
+      "wake-stats",
+      "Mean Cd, Cl amplitude and shedding frequency of a case's tapped cylinder over a window, "
+      "from its sample files (works while the solver runs)");
+  command->add_option("--case", options->caseDir, "Case folder")->required();
+  command
+      ->add_option("--from", options->from,
+                   "Start of the window (the transient discarded before it), time units")
+      ->check(CLI::NonNegativeNumber);
+  command->add_option("--to", options->to, "End of the window (default: the last sample)")
+      ->check(CLI::NonNegativeNumber);
+  command->add_flag("--json", options->json, "Print every statistic as JSON");
+  command->callback([options]() {
+    const WakeStatistics s = caseWakeStatistics(options->caseDir, options->from, options->to);
+    if (options->json) {
+      std::cout << toJson(s).dump(2) << std::endl;
+      return;
+    }
+    std::printf(
+        "window %.4g .. %.4g (%d whole lift periods after t = %.4g)\n"
+        "mean Cd %.4f  Cd amplitude %.4f  Cl amplitude %.4f  mean Cl %.4f\n"
+        "lift frequency %.5f (FFT peak), %.5f (up-crossings)\n",
+        s.windowStart, s.windowEnd, s.periods, s.transient, s.cdMean, s.cdAmplitude, s.clAmplitude,
+        s.clMean, s.frequencyFft, s.frequencyCrossings);
   });
 }
 

@@ -16,7 +16,9 @@
 #include "driver/dataset.hpp"
 #include "driver/manifest.hpp"
 #include "driver/numbers.hpp"
+#include "driver/openfoam_environment.hpp"
 #include "driver/process.hpp"
+#include "driver/sample_file.hpp"
 #include "driver/simulate.hpp"
 
 namespace perceptfoam {
@@ -177,6 +179,24 @@ nlohmann::json validationCaseConfig(const ValidationOptions& options, const std:
   // Only when asked for, so that a default suite's case configs stay those of earlier runs.
   if (options.maxCourant) config["maxCourant"] = *options.maxCourant;
   return config;
+}
+
+WakeStatistics caseWakeStatistics(const fs::path& caseDir, double from, double to) {
+  const fs::path samplesDir = caseDir / "postProcessing" / SolverRunOptions{}.sampleFunction;
+  const MergedSamples merged = readMergedSamples(samplesDir.string());
+  std::vector<double> t, cd, cl;
+  for (const Sample& s : merged.samples) {
+    if (to > 0 && s.time > to + 1e-9) break;
+    t.push_back(s.time);
+    cd.push_back(s.agentCd);
+    cl.push_back(s.agentCl);
+  }
+  if (t.empty()) throw std::runtime_error(samplesDir.string() + ": no samples (has the case run?)");
+  if (!(from < t.back())) {
+    throw std::runtime_error(caseDir.string() + ": --from " + formatNumber(from) +
+                             " is not before the last sample used, t = " + formatNumber(t.back()));
+  }
+  return wakeStatistics(t, cd, cl, from);
 }
 
 std::optional<double> ValidationQuantity::relativeError() const {

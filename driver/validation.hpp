@@ -106,6 +106,13 @@ struct ValidationOptions {
 nlohmann::json validationCaseConfig(const ValidationOptions& options, const std::string& preset,
                                     const std::string& geometry, double Re);
 
+// Wake statistics of one case folder's tapped cylinder over [from, to] (to <= 0: the last sample),
+// from the solver's sample files (postProcessing/agentTaps/*/samples.dat), so it works on a run
+// that is still going: a long run can be judged, and the shedding frequency handed on, before it
+// ends. Throws std::runtime_error naming the folder when it has no samples or too few in the
+// window.
+WakeStatistics caseWakeStatistics(const std::filesystem::path& caseDir, double from, double to);
+
 // The case names of the suite, checked (throws ConfigError for an unknown one).
 std::vector<std::string> validationCaseNames(const std::vector<std::string>& requested);
 

@@ -7,8 +7,10 @@
 #include <sstream>
 
 #include "driver/case_writer.hpp"
+#include "driver/numbers.hpp"
 #include "driver/trajectory.hpp"
 #include "driver/validation.hpp"
+#include "test_util.hpp"
 
 namespace perceptfoam {
 namespace {
@@ -151,6 +153,57 @@ TEST(ValidationCases, MaxCourantReachesEveryCaseConfigOnlyWhenSet) {
     EXPECT_NE(std::string(e.what()).find("--max-courant = 1.5 must be in (0, 1]"),
               std::string::npos)
         << e.what();
+  }
+}
+
+// A single-cylinder run's sample files as the plugin writes them, restarted at t = 30: lift
+// 0.3 sin(2 pi 0.2 t + 0.5) (up-crossings at 5 k - 0.40, between samples), drag 1.3 + 0.05 sin(2 pi
+// 0.4 t) (the drag oscillates at twice the lift's frequency, as behind a cylinder).
+void writeSyntheticSamples(const std::filesystem::path& caseDir, double end) {
+  const double pi = std::acos(-1.0);
+  for (const int start : {0, 30}) {
+    const auto dir = caseDir / "postProcessing" / "agentTaps" / std::to_string(start);
+    std::filesystem::create_directories(dir);
+    std::ofstream out(dir / "samples.dat");
+    out << "# perceptfoam pressure samples v1\n"
+        << "# agentPatch obstacle obstaclePatch none nTaps 2 interval 0.1\n";
+    // The first run went on to t = 33 before it was killed; the restart at 30 replaces 30-33.
+    const double last = start == 0 ? 33 : end;
+    for (int i = start * 10 + 1; i <= int(std::lround(last * 10)); ++i) {
+      const double t = 0.1 * i;
+      const double cd = 1.3 + 0.05 * std::sin(2 * pi * 0.4 * t) + (start == 0 && t > 30 ? 5 : 0);
+      out << formatNumber(t) << " 0 nan " << formatNumber(cd) << " "
+          << formatNumber(0.3 * std::sin(2 * pi * 0.2 * t + 0.5)) << " nan nan 0 0\n";
+    }
+  }
+}
+
+TEST(WakeStats, WindowOfACaseFolderUsesTheMergedSampleFiles) {
+  TempFolder folder;
+  const std::filesystem::path caseDir = folder.path();
+  writeSyntheticSamples(caseDir, 60);
+  const WakeStatistics s = caseWakeStatistics(caseDir, 10, 50);
+  EXPECT_GE(s.windowStart, 10);
+  EXPECT_LE(s.windowEnd, 50 + 1e-9);
+  EXPECT_EQ(s.periods, 7);           // up-crossings 14.6, 19.6, ..., 49.6
+  EXPECT_NEAR(s.cdMean, 1.3, 1e-4);  // the abandoned run's +5 after t = 30 must not leak in
+  EXPECT_NEAR(s.clAmplitude, 0.3, 0.3 * 1e-3);
+  EXPECT_NEAR(s.frequencyFft, 0.2, 0.2 * 1e-3);
+  EXPECT_NEAR(caseWakeStatistics(caseDir, 10, 0).windowEnd, 59.6, 0.01);  // to 0: the last sample
+
+  try {
+    caseWakeStatistics(caseDir, 50, 40);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("--from 50 is not before the last sample used, t = 40"),
+              std::string::npos)
+        << e.what();
+  }
+  try {
+    caseWakeStatistics(caseDir / "missing", 10, 0);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("missing"), std::string::npos) << e.what();
   }
 }
 

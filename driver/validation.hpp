@@ -90,9 +90,8 @@ struct ValidationOptions {
   double duration = 150;                        // simulated units of each case
   std::optional<double> transient;              // discarded start; default duration / 2
   std::optional<double> oscillationFrequency;   // default: 2 x cylinder100's measured frequency
-  std::optional<double>
-      maxCourant;  // every case's Courant limit (time-step study); default: config's
-  int jobs = 1;    // cases watched side by side (local: one serial solver per core)
+  std::optional<double> maxCourant;             // every case's Courant limit; default: config's
+  int jobs = 1;  // cases watched side by side (local: one serial solver per core)
   double stallTimeout = 600;
   // Where the solvers run; on SLURM each case is one job (not an array: the oscillating case
   // needs cylinder100's measured frequency first).

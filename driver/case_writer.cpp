@@ -1,10 +1,12 @@
 #include "driver/case_writer.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <regex>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include "driver/command_file.hpp"
 #include "driver/manifest.hpp"
@@ -305,6 +307,87 @@ nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
   description["manifest"] = makeManifest(description["config"], config.obstacle.seed, {});
   writeJsonAtomically(outDir / "perceptfoam.json", description);
   return description;
+}
+
+namespace {
+
+// Largest difference between two trajectories' positions over [0, until], on a grid fine enough
+// for half-cosine moves of a tenth of a unit, plus every command's start and end.
+double largestPositionDifference(const std::vector<MoveCommand>& a,
+                                 const std::vector<MoveCommand>& b, double until) {
+  const HalfCosineTrajectory first(a, 0.0), second(b, 0.0);
+  std::vector<double> times;
+  for (double t = 0; t <= until; t += 0.005) times.push_back(t);
+  for (const std::vector<MoveCommand>* commands : {&a, &b})
+    for (const MoveCommand& c : *commands)
+      for (double t : {c.tStart, c.tEnd})
+        if (t <= until) times.push_back(t);
+  double largest = 0;
+  for (double t : times)
+    largest = std::max(largest, std::fabs(first.position(t) - second.position(t)));
+  return largest;
+}
+
+}  // namespace
+
+void extendCase(const fs::path& caseDir, double endTime) {
+  const fs::path descriptionFile = caseDir / "perceptfoam.json";
+  nlohmann::json description = readJsonFile(descriptionFile.string());
+  const CaseConfig config = parseCaseConfig(description.at("config"), descriptionFile.string());
+  if (!(endTime > config.endTime + 1e-9) || !(endTime <= 1e6)) {
+    throw ConfigError(descriptionFile.string() + ": new endTime " + formatNumber(endTime) +
+                      " must be after the case's endTime " + formatNumber(config.endTime) +
+                      " (and at most 1e6)");
+  }
+  // Restarts write every writeInterval from a written time, so only then is the new end written.
+  const double writes = endTime / config.writeInterval;
+  if (std::fabs(writes - std::round(writes)) > 1e-9 * writes) {
+    throw ConfigError(descriptionFile.string() + ": new endTime " + formatNumber(endTime) +
+                      " is not a multiple of the case's writeInterval " +
+                      formatNumber(config.writeInterval) +
+                      " (the run must end on a restart time); nearest: " +
+                      formatNumber(std::ceil(writes) * config.writeInterval));
+  }
+  CaseConfig extended = config;
+  extended.endTime = endTime;
+
+  // The commands first: were the extension cut short, running it again redoes it.
+  std::vector<std::pair<fs::path, std::vector<MoveCommand>>> files = {
+      {caseDir / "commands" / "obstacle.txt", obstacleCommands(extended)}};
+  if (config.obstacle.inlineAmplitude > 0)
+    files.push_back(
+        {caseDir / "commands" / "obstacleInline.txt", inlineOscillationCommands(extended)});
+  for (const auto& [path, commands] : files) {
+    const std::vector<MoveCommand> existing = parseCommandFile(path.string());
+    const double difference = largestPositionDifference(existing, commands, config.endTime);
+    if (difference > 1e-9) {
+      throw std::runtime_error(
+          path.string() + ": the commands of endTime " + formatNumber(endTime) +
+          " move the obstacle differently before t = " + formatNumber(config.endTime) +
+          " (by up to " + formatNumber(difference) +
+          " D), so the case cannot be extended; run a new case instead");
+    }
+  }
+  for (const auto& [path, commands] : files) {
+    const fs::path temporary = path.string() + ".extending";
+    fs::remove(temporary);
+    CommandFileWriter(temporary.string()).append(commands);
+    fs::rename(temporary, path);
+  }
+
+  const fs::path parametersFile = caseDir / "system" / "caseParameters";
+  std::string parameters = readText(parametersFile);
+  setEntry(parameters, "endTime", formatNumber(endTime), parametersFile);
+  const fs::path temporary = parametersFile.string() + ".extending";
+  writeText(temporary, parameters);
+  fs::rename(temporary, parametersFile);
+
+  description["config"] = toJson(extended);
+  description["extensions"].push_back(
+      {{"fromEndTime", config.endTime},
+       {"toEndTime", endTime},
+       {"manifest", makeManifest(description["config"], config.obstacle.seed, {})}});
+  writeJsonAtomically(descriptionFile.string(), description);
 }
 
 }  // namespace perceptfoam

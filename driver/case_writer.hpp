@@ -70,4 +70,13 @@ CaseWriterOptions defaultCaseWriterOptions();
 nlohmann::json writeCase(const CaseConfig& config, const std::filesystem::path& outDir,
                          const CaseWriterOptions& options);
 
+// Lets a written case run on to `endTime` (later than its own): a wake that has not settled by the
+// end of a long run is run longer instead of again. The obstacle's command files get the commands
+// the longer config implies, which must move the body exactly as the old ones did up to the old
+// endTime (the solver replays them on a restart); system/caseParameters and perceptfoam.json get
+// the new endTime, and perceptfoam.json's "extensions" records the change. Time folders and
+// samples stay, so `simulate` resumes from the last written time. Only while no solver runs the
+// case (the caller holds its run lock). Throws ConfigError for an endTime not after the case's.
+void extendCase(const std::filesystem::path& caseDir, double endTime);
+
 }  // namespace perceptfoam

@@ -66,11 +66,17 @@ void addSimulateCommand(CLI::App& app, const CommandLine& commandLine) {
       ->add_option("--stall-timeout", options->run.stallTimeout,
                    "Wall seconds without a new sample before the solver counts as hung")
       ->check(CLI::PositiveNumber);
-  command->callback([options, caseDir, commandLine]() {
+  auto endTime = std::make_shared<double>(0.0);
+  command
+      ->add_option("--end-time", *endTime,
+                   "Run the case on to this time, after its endTime (the case is extended first)")
+      ->check(CLI::PositiveNumber);
+  command->callback([options, caseDir, endTime, commandLine]() {
     options->commandLine = commandLine;
     // One simulate per case folder (a missing folder is left to simulateCase's error).
     std::optional<RunLock> lock;
     if (fs::is_directory(*caseDir)) lock.emplace(*caseDir, commandLine);
+    if (*endTime > 0) extendCase(*caseDir, *endTime);
     simulateCase(*caseDir, *options);
   });
 }

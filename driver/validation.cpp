@@ -96,13 +96,26 @@ ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, do
   const nlohmann::json wanted = toJson(config);
   if (fs::exists(caseDir / "perceptfoam.json")) {
     const nlohmann::json existing = readJsonFile((caseDir / "perceptfoam.json").string());
-    if (existing.at("config") != wanted) {
+    // A longer --duration runs the same case on (its wake may not have settled yet); the case
+    // keeps its restart interval.
+    const nlohmann::json& existingConfig = existing.at("config");
+    nlohmann::json sameLength = wanted;
+    sameLength["endTime"] = existingConfig.at("endTime");
+    sameLength["writeInterval"] = existingConfig.at("writeInterval");
+    const double existingEnd = existingConfig.at("endTime").get<double>();
+    if (existingConfig != sameLength || config.endTime < existingEnd - 1e-9) {
       throw std::runtime_error(
           caseDir.string() +
-          " holds a case with another config (other --preset, --duration, "
+          " holds a case with another config (other --preset, a shorter --duration, "
           "--max-courant or oscillation frequency?); remove it or choose another --out "
           "(existing: " +
-          existing.at("config").dump() + ")");
+          existingConfig.dump() + ")");
+    }
+    if (config.endTime > existingEnd + 1e-9) {
+      std::cerr << "validate: extending " << caseDir.string()
+                << " from t = " << formatNumber(existingEnd) << " to "
+                << formatNumber(config.endTime) << std::endl;
+      extendCase(caseDir, config.endTime);
     }
   } else {
     writeCase(config, caseDir, defaultCaseWriterOptions());

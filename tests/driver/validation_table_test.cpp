@@ -7,6 +7,8 @@
 #include <sstream>
 
 #include "driver/case_writer.hpp"
+#include "driver/command_file.hpp"
+#include "driver/manifest.hpp"
 #include "driver/numbers.hpp"
 #include "driver/trajectory.hpp"
 #include "driver/validation.hpp"
@@ -273,6 +275,76 @@ TEST(InlineOscillation, CaseCombinesBothMotionsWithMultiMotion) {
   EXPECT_TRUE(std::filesystem::exists(dir / "commands" / "obstacleInline.txt"));
   std::filesystem::remove_all(dir);
   std::filesystem::remove_all(options.pluginDir);
+}
+
+// A written in-line oscillating case, run on from t = 20 to 40: the motion up to 20 is kept, the
+// sine goes on, and caseParameters and perceptfoam.json carry the new end.
+TEST(CaseExtension, LongerRunKeepsTheMotionAndRecordsTheChange) {
+  TempFolder folder;
+  const std::filesystem::path root = folder.path();
+  const std::filesystem::path dir = root / "case";
+  CaseWriterOptions options = defaultCaseWriterOptions();
+  options.pluginDir = root / "lib";  // writeCase only checks that the plugin exists
+  std::filesystem::create_directories(options.pluginDir);
+  std::ofstream(options.pluginDir / "libperceptFoam.so") << "";
+  const CaseConfig config =
+      parseCaseConfig(nlohmann::json::parse(
+                          R"({"geometry": "singleCylinder", "endTime": 20, "writeInterval": 10,
+              "obstacle": {"inlineAmplitude": 0.14, "inlineFrequency": 0.33}})"),
+                      "osc.json");
+  writeCase(config, dir, options);
+  const std::string inlineFile = (dir / "commands" / "obstacleInline.txt").string();
+  const std::string kickFile = (dir / "commands" / "obstacle.txt").string();
+  const std::vector<MoveCommand> before = parseCommandFile(inlineFile);
+  const std::vector<MoveCommand> kickBefore = parseCommandFile(kickFile);
+
+  extendCase(dir, 40);
+  const std::vector<MoveCommand> after = parseCommandFile(inlineFile);
+  ASSERT_GT(after.size(), before.size());
+  EXPECT_GE(after.back().tEnd, 40);
+  for (double t = 0; t <= 20; t += 0.013) {
+    EXPECT_EQ(halfCosinePosition(after, 0, t), halfCosinePosition(before, 0, t)) << t;
+  }
+  for (double t = 20; t < 40; t += 0.037) {
+    EXPECT_NEAR(halfCosinePosition(after, 0, t), 0.14 * std::sin(2 * M_PI * 0.33 * t), 1e-12) << t;
+  }
+  const std::vector<MoveCommand> kickAfter = parseCommandFile(kickFile);
+  for (double t = 0; t <= 40; t += 0.05) {
+    EXPECT_NEAR(halfCosinePosition(kickAfter, 0, t), halfCosinePosition(kickBefore, 0, t), 1e-12)
+        << t;
+  }
+  EXPECT_NE(readText((dir / "system" / "caseParameters").string()).find("\nendTime         40;"),
+            std::string::npos);
+  const nlohmann::json description = readJsonFile((dir / "perceptfoam.json").string());
+  EXPECT_DOUBLE_EQ(description.at("config").at("endTime").get<double>(), 40);
+  ASSERT_EQ(description.at("extensions").size(), 1u);
+  EXPECT_DOUBLE_EQ(description.at("extensions")[0].at("fromEndTime").get<double>(), 20);
+  EXPECT_TRUE(description.at("extensions")[0].at("manifest").contains("git"));
+
+  auto expectRefused = [&](double endTime, const std::string& message) {
+    const std::string filesBefore =
+        readText(inlineFile) + readText(kickFile) + readText((dir / "perceptfoam.json").string());
+    try {
+      extendCase(dir, endTime);
+      FAIL() << endTime;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(
+        readText(inlineFile) + readText(kickFile) + readText((dir / "perceptfoam.json").string()),
+        filesBefore)
+        << "a refused extension must leave the case as it was";
+  };
+  expectRefused(30, "perceptfoam.json: new endTime 30 must be after the case's endTime 40");
+  expectRefused(45,
+                "new endTime 45 is not a multiple of the case's writeInterval 10 (the run must "
+                "end on a restart time); nearest: 50");
+  // A case whose obstacle moved otherwise than its config says cannot be run on from its state.
+  std::filesystem::remove(kickFile);
+  CommandFileWriter(kickFile).append(MoveCommand{0, 5, 0.2});
+  expectRefused(50,
+                "obstacle.txt: the commands of endTime 50 move the obstacle differently before "
+                "t = 40");
 }
 
 }  // namespace

@@ -92,11 +92,31 @@ TEST(Validation, ShortSingleAndOscillatingCylinderRunsGiveATable) {
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 30);
   EXPECT_DOUBLE_EQ(again.cases[0].stats.cdMean, fixed.stats.cdMean);
 
-  // Another duration in the same folder is refused instead of mixing runs.
-  options.duration = 4;
+  // A shorter duration in the same folder is refused instead of mixing runs.
+  options.duration = 2;
   EXPECT_THROW(runValidation(options), std::runtime_error);
   EXPECT_NE(readJsonFile((options.outDir / "validation.json").string()).at("cases").size(), 0u)
       << "a run whose every case failed must not replace the earlier table";
+
+  // A longer one runs the case on from its end (t = 3, its restart interval) to t = 6: the
+  // solver restarts there with the extended end, and the samples join without a gap.
+  options.cases = {"cylinder100"};
+  options.duration = 6;
+  options.transient = 3;
+  const ValidationReport longer = runValidation(options);
+  ASSERT_EQ(longer.cases.size(), 1u);
+  EXPECT_NEAR(longer.cases[0].duration, 6, 1e-9);
+  const DataSet extended = readDataSet((options.outDir / "cylinder100" / "samples.h5").string());
+  ASSERT_EQ(extended.size(), 60u);
+  for (std::size_t i = 0; i < extended.size(); ++i) {
+    ASSERT_NEAR(extended.time[i], 0.1 * double(i + 1), 1e-9) << i;
+  }
+  const DataSet first = readDataSet((options.outDir / "oscillating" / "samples.h5").string());
+  EXPECT_EQ(first.size(), 30u);  // the case not named is left as it was
+  EXPECT_GT(longer.cases[0].stats.cdMean, 1.0);
+  EXPECT_LT(longer.cases[0].stats.cdMean, 2.0);
+  EXPECT_TRUE(fs::exists(options.outDir / "cylinder100" / "3"));
+  EXPECT_TRUE(fs::exists(options.outDir / "cylinder100" / "6"));
 }
 
 }  // namespace

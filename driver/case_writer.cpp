@@ -334,11 +334,14 @@ void extendCase(const fs::path& caseDir, double endTime) {
   const fs::path descriptionFile = caseDir / "perceptfoam.json";
   nlohmann::json description = readJsonFile(descriptionFile.string());
   const CaseConfig config = parseCaseConfig(description.at("config"), descriptionFile.string());
-  if (!(endTime > config.endTime + 1e-9) || !(endTime <= 1e6)) {
+  if (!(endTime > config.endTime + 1e-9)) {
     throw ConfigError(descriptionFile.string() + ": new endTime " + formatNumber(endTime) +
-                      " must be after the case's endTime " + formatNumber(config.endTime) +
-                      " (and at most 1e6)");
+                      " must be after the case's endTime " + formatNumber(config.endTime));
   }
+  // The longer config goes through the parser, so that its field table checks the new end too.
+  nlohmann::json extendedConfig = description.at("config");
+  extendedConfig["endTime"] = endTime;
+  const CaseConfig extended = parseCaseConfig(extendedConfig, descriptionFile.string());
   // Restarts write every writeInterval from a written time, so only then is the new end written.
   const double writes = endTime / config.writeInterval;
   if (std::fabs(writes - std::round(writes)) > 1e-9 * writes) {
@@ -348,8 +351,6 @@ void extendCase(const fs::path& caseDir, double endTime) {
                       " (the run must end on a restart time); nearest: " +
                       formatNumber(std::ceil(writes) * config.writeInterval));
   }
-  CaseConfig extended = config;
-  extended.endTime = endTime;
 
   // The commands first: were the extension cut short, running it again redoes it.
   std::vector<std::pair<fs::path, std::vector<MoveCommand>>> files = {

@@ -339,6 +339,8 @@ TEST(CaseExtension, LongerRunKeepsTheMotionAndRecordsTheChange) {
   expectRefused(45,
                 "new endTime 45 is not a multiple of the case's writeInterval 10 (the run must "
                 "end on a restart time); nearest: 50");
+  // The longer config is checked by the config's own field table, naming the file and range.
+  expectRefused(2e6, "perceptfoam.json: field 'endTime' = 2000000 is out of range (0, 1000000]");
   // A case whose obstacle moved otherwise than its config says cannot be run on from its state.
   std::filesystem::remove(kickFile);
   CommandFileWriter(kickFile).append(MoveCommand{0, 5, 0.2});

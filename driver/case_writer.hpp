@@ -76,8 +76,9 @@ nlohmann::json writeCase(const CaseConfig& config, const std::filesystem::path& 
 // endTime (the solver replays them on a restart); system/caseParameters and perceptfoam.json get
 // the new endTime, and perceptfoam.json's "extensions" records the change. Time folders and
 // samples stay, so `simulate` resumes from the last written time. Only while no solver runs the
-// case (the caller holds its run lock). Throws ConfigError for an endTime not after the case's
-// or not a multiple of its writeInterval, and std::runtime_error for a motion that would change.
+// case (the caller holds its run lock). Throws ConfigError for an endTime not after the case's,
+// outside the config's range or not a multiple of its writeInterval, and std::runtime_error for a
+// motion that would change.
 void extendCase(const std::filesystem::path& caseDir, double endTime);
 
 }  // namespace perceptfoam

@@ -9,6 +9,7 @@
 #include <utility>
 
 #include "driver/command_file.hpp"
+#include "driver/file_util.hpp"
 #include "driver/manifest.hpp"
 #include "driver/numbers.hpp"
 #include "driver/run_lock.hpp"
@@ -379,9 +380,7 @@ void extendCase(const fs::path& caseDir, double endTime) {
   const fs::path parametersFile = caseDir / "system" / "caseParameters";
   std::string parameters = readText(parametersFile);
   setEntry(parameters, "endTime", formatNumber(endTime), parametersFile);
-  const fs::path temporary = parametersFile.string() + ".extending";
-  writeText(temporary, parameters);
-  fs::rename(temporary, parametersFile);
+  writeFileAtomically(parametersFile.string(), parameters);
 
   description["config"] = toJson(extended);
   description["extensions"].push_back(

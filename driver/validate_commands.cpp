@@ -16,6 +16,7 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
     double transient = -1;
     double oscillationFrequency = -1;
     double maxCourant = -1;
+    double restartInterval = -1;
     bool noPlots = false;
     std::string executor = "local";
   };
@@ -55,6 +56,11 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
       "--max-courant", options->maxCourant,
       "Courant limit of every case's time step, for a time-step study, in (0, 1] (default: the "
       "config's 0.5; the table's dt column shows the step it gives)");
+  command
+      ->add_option("--restart-interval", options->restartInterval,
+                   "Time units between a new case's restart (write) times; must divide "
+                   "--duration (default: min(10, duration); an existing case keeps its own)")
+      ->check(CLI::PositiveNumber);
   command->add_option("--jobs", v.jobs, "Cases run side by side (one serial solver per core)")
       ->check(CLI::Range(1, 64));
   command
@@ -70,6 +76,7 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
     if (options->transient >= 0) run.transient = options->transient;
     if (options->oscillationFrequency > 0) run.oscillationFrequency = options->oscillationFrequency;
     if (maxCourant->count() > 0) run.maxCourant = options->maxCourant;  // range: runValidation
+    if (options->restartInterval > 0) run.restartInterval = options->restartInterval;
     run.plots = !options->noPlots;
     run.executor = executorFromOption(options->executor);
     run.commandLine = commandLine;

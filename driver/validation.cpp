@@ -183,12 +183,13 @@ std::vector<std::string> convergencePresets(const ValidationOptions& options) {
 
 nlohmann::json validationCaseConfig(const ValidationOptions& options, const std::string& preset,
                                     const std::string& geometry, double Re) {
-  nlohmann::json config = {{"preset", preset},
-                           {"geometry", geometry},
-                           {"Re", Re},
-                           {"endTime", options.duration},
-                           {"writeInterval", std::min(10.0, options.duration)},
-                           {"obstacle", {{"mode", "fixed"}}}};
+  nlohmann::json config = {
+      {"preset", preset},
+      {"geometry", geometry},
+      {"Re", Re},
+      {"endTime", options.duration},
+      {"writeInterval", options.restartInterval.value_or(std::min(10.0, options.duration))},
+      {"obstacle", {{"mode", "fixed"}}}};
   // Only when asked for, so that a default suite's case configs stay those of earlier runs.
   if (options.maxCourant) config["maxCourant"] = *options.maxCourant;
   return config;
@@ -376,6 +377,17 @@ ValidationReport runValidation(const ValidationOptions& options) {
     throw ConfigError("validate: --max-courant = " + formatNumber(*options.maxCourant) +
                       " must be in (0, 1]");
   }
+  if (options.restartInterval) {
+    // Extending a case later needs its new end on a restart time, so the first end is one too.
+    const double r = *options.restartInterval;
+    const double writes = options.duration / r;
+    if (!(r > 0 && r <= options.duration) ||
+        std::fabs(writes - std::round(writes)) > 1e-9 * writes) {
+      throw ConfigError("validate: --restart-interval = " + formatNumber(r) +
+                        " must be in (0, duration = " + formatNumber(options.duration) +
+                        "] and divide the duration");
+    }
+  }
   meshPreset(options.preset);
   std::vector<std::string> names = validationCaseNames(options.cases);
   const bool wantOscillating = std::find(names.begin(), names.end(), "oscillating") != names.end();
@@ -489,6 +501,7 @@ ValidationReport runValidation(const ValidationOptions& options) {
                           {"jobs", options.jobs}};
   if (options.oscillationFrequency) suite["oscillationFrequency"] = *options.oscillationFrequency;
   if (options.maxCourant) suite["maxCourant"] = *options.maxCourant;
+  if (options.restartInterval) suite["restartInterval"] = *options.restartInterval;
   report.manifest = makeManifest(suite, std::nullopt, options.commandLine);
 
   std::string failed;

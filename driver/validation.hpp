@@ -91,6 +91,9 @@ struct ValidationOptions {
   std::optional<double> transient;              // discarded start; default duration / 2
   std::optional<double> oscillationFrequency;   // default: 2 x cylinder100's measured frequency
   std::optional<double> maxCourant;             // every case's Courant limit; default: config's
+  // Restart (OpenFOAM write) interval of a new case; default min(10, duration). An existing case
+  // keeps the interval it was made with.
+  std::optional<double> restartInterval;
   int jobs = 1;  // cases watched side by side (local: one serial solver per core)
   double stallTimeout = 600;
   // Where the solvers run; on SLURM each case is one job (not an array: the oscillating case
@@ -101,7 +104,7 @@ struct ValidationOptions {
 };
 
 // The case config of one validation run (what `gen-case` gets): preset, geometry, Re, the suite's
-// duration and, when set, its Courant limit.
+// duration, its restart interval and, when set, its Courant limit.
 nlohmann::json validationCaseConfig(const ValidationOptions& options, const std::string& preset,
                                     const std::string& geometry, double Re);
 

@@ -158,6 +158,46 @@ TEST(ValidationCases, MaxCourantReachesEveryCaseConfigOnlyWhenSet) {
   }
 }
 
+TEST(ValidationCases, RestartIntervalSetsNewCaseWriteIntervalAndMustDivideTheDuration) {
+  ValidationOptions options;
+  options.duration = 100;
+  EXPECT_DOUBLE_EQ(validationCaseConfig(options, "small", "singleCylinder", 100)
+                       .at("writeInterval")
+                       .get<double>(),
+                   10);  // the default, min(10, duration)
+  options.restartInterval = 5;
+  const CaseConfig every5 =
+      parseCaseConfig(validationCaseConfig(options, "small", "singleCylinder", 100), "test");
+  EXPECT_DOUBLE_EQ(every5.writeInterval, 5);
+  EXPECT_DOUBLE_EQ(every5.endTime, 100);
+
+  // Restarts must fall on sample times: the case config's own check names the field.
+  options.restartInterval = 0.25;
+  try {
+    parseCaseConfig(validationCaseConfig(options, "small", "singleCylinder", 100), "test");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("field 'writeInterval' = 0.25 is not a multiple of "
+                                         "sampleInterval = 0.1"),
+              std::string::npos)
+        << e.what();
+  }
+  options.outDir = "unused";
+  for (const double bad : {30.0, 150.0}) {
+    options.restartInterval = bad;
+    try {
+      runValidation(options);
+      FAIL() << bad;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("--restart-interval = " + formatNumber(bad) +
+                                           " must be in (0, duration = 100] and divide the "
+                                           "duration"),
+                std::string::npos)
+          << e.what();
+    }
+  }
+}
+
 // A single-cylinder run's sample files as the plugin writes them, restarted at t = 30: lift
 // 0.3 sin(2 pi 0.2 t + 0.5) (up-crossings at 5 k - 0.40, between samples), drag 1.3 + 0.05 sin(2 pi
 // 0.4 t) (the drag oscillates at twice the lift's frequency, as behind a cylinder).

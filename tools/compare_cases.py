@@ -11,7 +11,6 @@ large in-line swing of Cd averages out. Samples come from postProcessing/agentTa
 a restart's samples replace those the earlier run wrote after its start time, as in the driver.
 """
 import argparse
-import os
 from pathlib import Path
 
 
@@ -34,12 +33,17 @@ def load_samples(case):
 
 
 def window_stats(a, b, lo, hi):
+    """Samples both cases have in (lo, hi]: count, mean Cd of each, max |Cl| of each."""
     times = [t for t in a if lo < t <= hi + 1e-9 and t in b]
-    if not times:
-        return None
     mean = lambda s: sum(s[t][0] for t in times) / len(times)  # noqa: E731
     peak = lambda s: max(abs(s[t][1]) for t in times)  # noqa: E731
     return len(times), mean(a), mean(b), peak(a), peak(b)
+
+
+def print_window(a, b, lo, hi, label):
+    n, cda, cdb, cla, clb = window_stats(a, b, lo, hi)
+    print(f"({lo:7.2f}, {hi:7.2f}]{label:16s} {n:4d}  {cda:.4f}  {cdb:.4f}  "
+          f"{100 * (cdb / cda - 1):+.2f}%   {cla:.3f}  {clb:.3f}")
 
 
 def main():
@@ -57,17 +61,13 @@ def main():
     print("window                    samples  mean Cd ref  changed   diff    max|Cl| ref  changed")
     k = 1
     while args.start + k * args.period <= last + 1e-9:
-        for label, lo in (("", args.start), ("  (period alone)", args.start + (k - 1) * args.period)):
-            hi = args.start + k * args.period
-            if label and k == 1:
-                continue
-            n, cda, cdb, cla, clb = window_stats(a, b, lo, hi)
-            print(f"({lo:7.2f}, {hi:7.2f}]{label:16s} {n:4d}  {cda:.4f}  {cdb:.4f}  "
-                  f"{100 * (cdb / cda - 1):+.2f}%   {cla:.3f}  {clb:.3f}")
+        hi = args.start + k * args.period
+        print_window(a, b, args.start, hi, "")
+        if k > 1:
+            print_window(a, b, hi - args.period, hi, "  (period alone)")
         k += 1
     if k == 1:
         raise SystemExit(f"compare_cases: no whole window between --from {args.start} and t = {last}")
-
 
 if __name__ == "__main__":
     main()

@@ -239,6 +239,7 @@ nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
   setNumber("nCorrectors", config.solver.nCorrectors);
   setNumber("nOuterCorrectors", config.solver.nOuterCorrectors);
   setNumber("pTolerance", config.solver.pTolerance);
+  set("ddtScheme", config.solver.ddtScheme);
   setNumber("obstacleY0", 0.0);
   setNumber("agentY0", config.agent.y0);
   set("agentWaitForCommands", flag(config.agent.waitForCommands));

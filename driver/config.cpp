@@ -199,6 +199,13 @@ const std::vector<FieldSpec>& fieldSpecs() {
        {},
        "",
        "absolute tolerance of the pressure solver"},
+      {"solver.ddtScheme",
+       Kind::Choice,
+       {},
+       {"Euler", "backward"},
+       "",
+       "time derivative: Euler (first order, the overset tutorial's) or backward (second "
+       "order; validation)"},
   };
   return specs;
 }
@@ -545,6 +552,7 @@ CaseConfig parseCaseConfig(const nlohmann::json& root, const std::string& source
     r.integer(*solver, "solver", "nCorrectors", s.nCorrectors);
     r.integer(*solver, "solver", "nOuterCorrectors", s.nOuterCorrectors);
     r.number(*solver, "solver", "pTolerance", s.pTolerance);
+    r.choice(*solver, "solver", "ddtScheme", s.ddtScheme);
   }
   checkCrossFields(c, r);
   return c;
@@ -605,7 +613,8 @@ nlohmann::json toJson(const CaseConfig& c) {
       {"solver",
        {{"nCorrectors", c.solver.nCorrectors},
         {"nOuterCorrectors", c.solver.nOuterCorrectors},
-        {"pTolerance", c.solver.pTolerance}}},
+        {"pTolerance", c.solver.pTolerance},
+        {"ddtScheme", c.solver.ddtScheme}}},
   };
 }
 

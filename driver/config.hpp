@@ -72,6 +72,9 @@ struct SolverConfig {
   int nCorrectors = 2;
   int nOuterCorrectors = 1;
   double pTolerance = 1e-6;
+  // Time scheme of fvSchemes' ddtSchemes. Euler (first order) is what every data set and policy
+  // was made with; backward (second order) closes the oscillating validation case's time error.
+  std::string ddtScheme = "Euler";
 };
 
 struct CaseConfig {

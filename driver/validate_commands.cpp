@@ -17,6 +17,7 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
     double oscillationFrequency = -1;
     double maxCourant = -1;
     double restartInterval = -1;
+    std::string ddtScheme;
     bool noPlots = false;
     std::string executor = "local";
   };
@@ -56,6 +57,9 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
       "--max-courant", options->maxCourant,
       "Courant limit of every case's time step, for a time-step study, in (0, 1] (default: the "
       "config's 0.5; the table's dt column shows the step it gives)");
+  command->add_option("--ddt-scheme", options->ddtScheme,
+                      "Time scheme of every case: Euler (default, first order) or backward "
+                      "(second order)");
   command
       ->add_option("--restart-interval", options->restartInterval,
                    "Time units between a new case's restart (write) times; must divide "
@@ -77,6 +81,7 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
     if (options->oscillationFrequency > 0) run.oscillationFrequency = options->oscillationFrequency;
     if (maxCourant->count() > 0) run.maxCourant = options->maxCourant;  // range: runValidation
     if (options->restartInterval > 0) run.restartInterval = options->restartInterval;
+    if (!options->ddtScheme.empty()) run.ddtScheme = options->ddtScheme;  // checked: runValidation
     run.plots = !options->noPlots;
     run.executor = executorFromOption(options->executor);
     run.commandLine = commandLine;

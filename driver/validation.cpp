@@ -83,22 +83,19 @@ double solverWallSeconds(const fs::path& caseDir) {
   return total + last;
 }
 
-struct Job {
-  std::string name;  // folder under OUT
-  std::string kind;  // cylinder80, ..., oscillating, convergence
-  std::string description;
-  nlohmann::json config;  // case config (oscillating: frequency added when known)
-};
+}  // namespace
 
-ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, double transient) {
-  const CaseConfig config = parseCaseConfig(job.config, "validate " + job.name);
-  const fs::path caseDir = options.outDir / job.name;
+void prepareValidationCase(const fs::path& caseDir, const CaseConfig& config,
+                           const CaseWriterOptions& writerOptions) {
   const nlohmann::json wanted = toJson(config);
   if (fs::exists(caseDir / "perceptfoam.json")) {
     const nlohmann::json existing = readJsonFile((caseDir / "perceptfoam.json").string());
+    // Through the parser, so that fields added to the config since the case was written take
+    // their defaults (a case made before solver.ddtScheme existed ran Euler).
+    const nlohmann::json existingConfig =
+        toJson(parseCaseConfig(existing.at("config"), (caseDir / "perceptfoam.json").string()));
     // A longer --duration runs the same case on (its wake may not have settled yet); the case
     // keeps its restart interval.
-    const nlohmann::json& existingConfig = existing.at("config");
     nlohmann::json sameLength = wanted;
     sameLength["endTime"] = existingConfig.at("endTime");
     sameLength["writeInterval"] = existingConfig.at("writeInterval");
@@ -107,7 +104,8 @@ ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, do
       throw std::runtime_error(
           caseDir.string() +
           " holds a case with another config (other --preset, a shorter --duration, "
-          "--max-courant or oscillation frequency?); remove it or choose another --out "
+          "--max-courant, --ddt-scheme or oscillation frequency?); remove it or choose another "
+          "--out "
           "(existing: " +
           existingConfig.dump() + ")");
     }
@@ -118,8 +116,23 @@ ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, do
       extendCase(caseDir, config.endTime);
     }
   } else {
-    writeCase(config, caseDir, defaultCaseWriterOptions());
+    writeCase(config, caseDir, writerOptions);
   }
+}
+
+namespace {
+
+struct Job {
+  std::string name;  // folder under OUT
+  std::string kind;  // cylinder80, ..., oscillating, convergence
+  std::string description;
+  nlohmann::json config;  // case config (oscillating: frequency added when known)
+};
+
+ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, double transient) {
+  const CaseConfig config = parseCaseConfig(job.config, "validate " + job.name);
+  const fs::path caseDir = options.outDir / job.name;
+  prepareValidationCase(caseDir, config, defaultCaseWriterOptions());
   SimulateOptions simulate;
   simulate.label = job.name;
   simulate.run.stallTimeout = options.stallTimeout;
@@ -136,6 +149,7 @@ ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, do
   result.Re = config.Re;
   result.cells = description.at("derived").at("cells").get<long>();
   result.deltaT = description.at("derived").at("deltaT").get<double>();
+  result.ddtScheme = config.solver.ddtScheme;
   result.duration = data.size() ? data.time.back() : 0.0;
   result.wallSeconds = solverWallSeconds(caseDir);
   result.body = config.geometry == "twoCylinder" ? "agent (downstream)" : "cylinder";
@@ -192,6 +206,7 @@ nlohmann::json validationCaseConfig(const ValidationOptions& options, const std:
       {"obstacle", {{"mode", "fixed"}}}};
   // Only when asked for, so that a default suite's case configs stay those of earlier runs.
   if (options.maxCourant) config["maxCourant"] = *options.maxCourant;
+  if (options.ddtScheme) config["solver"] = {{"ddtScheme", *options.ddtScheme}};
   return config;
 }
 
@@ -263,8 +278,9 @@ std::string validationTableMarkdown(const ValidationReport& report) {
   for (const ValidationCaseResult& c : report.cases) {
     const double perUnit = c.duration > 0 ? c.wallSeconds / c.duration : kNaN;
     const std::string head = "| " + c.name + " | " + c.preset + " | " + std::to_string(c.cells) +
-                             " | " + significant(c.deltaT, 6) + " | " + fixed(c.duration, 1) +
-                             " (" + fixed(c.stats.transient, 1) + ") | " +
+                             " | " + significant(c.deltaT, 6) +
+                             (c.ddtScheme == "Euler" ? "" : " " + c.ddtScheme) + " | " +
+                             fixed(c.duration, 1) + " (" + fixed(c.stats.transient, 1) + ") | " +
                              std::to_string(c.stats.periods) + " | " + fixed(c.wallSeconds, 0) +
                              " (" + fixed(perUnit, 1) + ") | ";
     for (const ValidationQuantity& q : c.quantities) {
@@ -312,6 +328,7 @@ nlohmann::json validationTableJson(const ValidationReport& report) {
                      {"Re", c.Re},
                      {"cells", c.cells},
                      {"deltaT", c.deltaT},
+                     {"ddtScheme", c.ddtScheme},
                      {"duration", c.duration},
                      {"wallSeconds", c.wallSeconds},
                      {"wallSecondsPerUnit", c.duration > 0 ? c.wallSeconds / c.duration : 0.0},
@@ -388,6 +405,10 @@ ValidationReport runValidation(const ValidationOptions& options) {
                         "] and divide the duration");
     }
   }
+  // The case config's own check (its field table) names the allowed time schemes.
+  if (options.ddtScheme)
+    parseCaseConfig(validationCaseConfig(options, "small", "singleCylinder", 100),
+                    "validate --ddt-scheme");
   meshPreset(options.preset);
   std::vector<std::string> names = validationCaseNames(options.cases);
   const bool wantOscillating = std::find(names.begin(), names.end(), "oscillating") != names.end();
@@ -501,6 +522,7 @@ ValidationReport runValidation(const ValidationOptions& options) {
                           {"jobs", options.jobs}};
   if (options.oscillationFrequency) suite["oscillationFrequency"] = *options.oscillationFrequency;
   if (options.maxCourant) suite["maxCourant"] = *options.maxCourant;
+  if (options.ddtScheme) suite["ddtScheme"] = *options.ddtScheme;
   if (options.restartInterval) suite["restartInterval"] = *options.restartInterval;
   report.manifest = makeManifest(suite, std::nullopt, options.commandLine);
 

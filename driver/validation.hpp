@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "driver/case_writer.hpp"
 #include "driver/config.hpp"
 #include "driver/executor.hpp"
 #include "driver/signal_stats.hpp"
@@ -49,9 +50,10 @@ struct ValidationCaseResult {
   double Re = 100;
   long cells = 0;
   double deltaT = 0;
-  double duration = 0;         // simulated time units
-  double wallSeconds = 0;      // solver wall time, all runs of the case together
-  std::string body = "agent";  // whose forces: the tapped cylinder
+  std::string ddtScheme = "Euler";  // time scheme (the table's dt column names it if not Euler)
+  double duration = 0;              // simulated time units
+  double wallSeconds = 0;           // solver wall time, all runs of the case together
+  std::string body = "agent";       // whose forces: the tapped cylinder
   WakeStatistics stats;
   std::vector<ValidationQuantity> quantities;
   nlohmann::json extra = nlohmann::json::object();  // e.g. the oscillation's frequency
@@ -76,6 +78,13 @@ struct ValidationReport {
 std::vector<ValidationQuantity> referenceQuantities(const std::string& caseName,
                                                     const WakeStatistics& stats);
 
+// A validation case's folder, made ready to run `config`: written when absent; extended when it
+// holds the same case with an earlier end; refused (std::runtime_error naming the folder and the
+// existing config) when it holds another case. Fields added to the config since the folder was
+// written count at their defaults, so older folders stay resumable.
+void prepareValidationCase(const std::filesystem::path& caseDir, const CaseConfig& config,
+                           const CaseWriterOptions& writerOptions);
+
 // The Markdown table (one row per case and quantity, then the convergence lines) and the JSON of
 // the same numbers (plus per-case statistics and the manifest).
 std::string validationTableMarkdown(const ValidationReport& report);
@@ -91,6 +100,7 @@ struct ValidationOptions {
   std::optional<double> transient;              // discarded start; default duration / 2
   std::optional<double> oscillationFrequency;   // default: 2 x cylinder100's measured frequency
   std::optional<double> maxCourant;             // every case's Courant limit; default: config's
+  std::optional<std::string> ddtScheme;         // every case's time scheme; default: Euler
   // Restart (OpenFOAM write) interval of a new case; default min(10, duration). An existing case
   // keeps the interval it was made with.
   std::optional<double> restartInterval;

@@ -49,6 +49,7 @@ TEST(Config, EmptyObjectGivesAllDefaults) {
   EXPECT_EQ(c.solver.nCorrectors, 2);
   EXPECT_EQ(c.solver.nOuterCorrectors, 1);
   EXPECT_EQ(c.solver.pTolerance, 1e-6);
+  EXPECT_EQ(c.solver.ddtScheme, "Euler");
 }
 
 TEST(Config, ReadsEveryKindOfField) {
@@ -59,7 +60,7 @@ TEST(Config, ReadsEveryKindOfField) {
                  "yRange": [-0.5, 0.75], "pause": 2.5},
     "agent": {"y0": -0.25, "commands": [[0, 5, 0.5], [5, 10, -0.5], [12, 13, 0]],
               "waitForCommands": true, "commandTimeout": 30},
-    "solver": {"nCorrectors": 3, "pTolerance": 1e-8}})"),
+    "solver": {"nCorrectors": 3, "pTolerance": 1e-8, "ddtScheme": "backward"}})"),
                                  "cfg.json");
   EXPECT_EQ(c.preset, "paperFine");
   EXPECT_EQ(c.Re, 150);
@@ -76,6 +77,7 @@ TEST(Config, ReadsEveryKindOfField) {
   EXPECT_TRUE(c.agent.waitForCommands);
   EXPECT_EQ(c.solver.nCorrectors, 3);
   EXPECT_EQ(c.solver.nOuterCorrectors, 1);
+  EXPECT_EQ(c.solver.ddtScheme, "backward");
 }
 
 TEST(Config, ToJsonRoundTripsAndIsComplete) {
@@ -95,7 +97,7 @@ TEST(Config, UnknownFieldsAreRejectedWithTheAllowedList) {
             "obstacle, agent, solver)");
   EXPECT_EQ(errorOf(R"({"solver": {"nCorrector": 2}})"),
             "cfg.json: unknown field 'solver.nCorrector' (allowed: nCorrectors, "
-            "nOuterCorrectors, pTolerance)");
+            "nOuterCorrectors, pTolerance, ddtScheme)");
 }
 
 TEST(Config, WrongTypesAreRejected) {
@@ -176,6 +178,9 @@ TEST(Config, OutOfRangeValuesAreRejected) {
             "cfg.json: field 'solver.nOuterCorrectors' = 11 is out of range [1, 10]");
   EXPECT_EQ(errorOf(R"({"solver": {"pTolerance": 0.1}})"),
             "cfg.json: field 'solver.pTolerance' = 0.1 is out of range (0, 0.01]");
+  EXPECT_EQ(errorOf(R"({"solver": {"ddtScheme": "CrankNicolson"}})"),
+            "cfg.json: field 'solver.ddtScheme' = \"CrankNicolson\" is not allowed (one of: "
+            "Euler, backward)");
 }
 
 TEST(Config, AgentCommandsFollowTheCommandFileRules) {

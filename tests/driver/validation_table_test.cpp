@@ -158,6 +158,72 @@ TEST(ValidationCases, MaxCourantReachesEveryCaseConfigOnlyWhenSet) {
   }
 }
 
+// --ddt-scheme reaches every case's config (only when given), the written case's caseParameters
+// and fvSchemes; folders written before the field existed stay resumable, and a folder of the
+// other scheme is refused rather than run on.
+TEST(ValidationCases, DdtSchemeReachesTheCaseAndOlderFoldersStayResumable) {
+  ValidationOptions options;
+  options.duration = 20;
+  const nlohmann::json plain = validationCaseConfig(options, "small", "singleCylinder", 100);
+  EXPECT_FALSE(plain.contains("solver"));
+  options.ddtScheme = "backward";
+  const CaseConfig backward =
+      parseCaseConfig(validationCaseConfig(options, "small", "singleCylinder", 100), "test");
+  EXPECT_EQ(backward.solver.ddtScheme, "backward");
+  EXPECT_EQ(parseCaseConfig(plain, "test").solver.ddtScheme, "Euler");
+
+  options.outDir = "unused";
+  options.ddtScheme = "CrankNicolson";
+  try {
+    runValidation(options);
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("validate --ddt-scheme: field 'solver.ddtScheme' = "
+                                         "\"CrankNicolson\" is not allowed (one of: Euler, "
+                                         "backward)"),
+              std::string::npos)
+        << e.what();
+  }
+
+  TempFolder folder;
+  const std::filesystem::path root = folder.path();
+  CaseWriterOptions writer = defaultCaseWriterOptions();
+  writer.pluginDir = root / "lib";  // writeCase only checks that the plugin exists
+  std::filesystem::create_directories(writer.pluginDir);
+  std::ofstream(writer.pluginDir / "libperceptFoam.so") << "";
+  const std::filesystem::path backwardDir = root / "backward";
+  prepareValidationCase(backwardDir, backward, writer);
+  EXPECT_NE(readText((backwardDir / "system" / "caseParameters").string())
+                .find("\nddtScheme        backward;"),
+            std::string::npos);
+  EXPECT_NE(readText((backwardDir / "system" / "fvSchemes").string())
+                .find("ddtSchemes      { default $ddtScheme; }"),
+            std::string::npos);
+
+  // An Euler folder as an earlier version wrote it: no solver.ddtScheme in its perceptfoam.json.
+  const std::filesystem::path eulerDir = root / "euler";
+  const CaseConfig euler = parseCaseConfig(plain, "test");
+  prepareValidationCase(eulerDir, euler, writer);
+  const std::string descriptionFile = (eulerDir / "perceptfoam.json").string();
+  nlohmann::json description = readJsonFile(descriptionFile);
+  ASSERT_EQ(description["config"]["solver"].erase("ddtScheme"), 1u);
+  writeJsonAtomically(descriptionFile, description);
+  prepareValidationCase(eulerDir, euler, writer);  // resumable: the same case
+  try {
+    prepareValidationCase(eulerDir, backward, writer);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("holds a case with another config"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("--ddt-scheme"), std::string::npos) << e.what();
+  }
+  options.ddtScheme.reset();
+  options.duration = 40;  // the same case, run on
+  prepareValidationCase(
+      eulerDir, parseCaseConfig(validationCaseConfig(options, "small", "singleCylinder", 100), "t"),
+      writer);
+  EXPECT_DOUBLE_EQ(readJsonFile(descriptionFile).at("config").at("endTime").get<double>(), 40);
+}
+
 TEST(ValidationCases, RestartIntervalSetsNewCaseWriteIntervalAndMustDivideTheDuration) {
   ValidationOptions options;
   options.duration = 100;

@@ -391,4 +391,10 @@ void extendCase(const fs::path& caseDir, double endTime) {
   writeJsonAtomically(descriptionFile.string(), description);
 }
 
+CaseConfig readCaseConfig(const fs::path& caseDir) {
+  const fs::path descriptionFile = caseDir / "perceptfoam.json";
+  return parseCaseConfig(readJsonFile(descriptionFile.string()).at("config"),
+                         descriptionFile.string());
+}
+
 }  // namespace perceptfoam

@@ -81,4 +81,9 @@ nlohmann::json writeCase(const CaseConfig& config, const std::filesystem::path& 
 // motion that would change.
 void extendCase(const std::filesystem::path& caseDir, double endTime);
 
+// The config a case folder was written with (its perceptfoam.json), read through the parser, so
+// that fields added to the config since then take their defaults: comparing it with a wanted
+// config refuses a folder only for a real difference. Throws naming the file.
+CaseConfig readCaseConfig(const std::filesystem::path& caseDir);
+
 }  // namespace perceptfoam

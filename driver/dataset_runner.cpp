@@ -82,11 +82,7 @@ fs::path prepareCase(const DataSetSpec& spec, const DataSetRunOptions& options) 
   const fs::path caseDir = options.outDir / spec.name;
   const nlohmann::json wanted = toJson(spec.config);
   if (fs::exists(caseDir / "perceptfoam.json")) {
-    std::ifstream in(caseDir / "perceptfoam.json");
-    // Re-read through the parser so that fields added to the config since the case was written
-    // take their defaults: only a real difference in the case refuses the folder.
-    const nlohmann::json existing = toJson(parseCaseConfig(
-        nlohmann::json::parse(in).at("config"), (caseDir / "perceptfoam.json").string()));
+    const nlohmann::json existing = toJson(readCaseConfig(caseDir));
     if (existing != wanted) {
       throw std::runtime_error(caseDir.string() +
                                " holds a case with another config; remove it or choose another "

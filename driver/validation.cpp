@@ -89,11 +89,8 @@ void prepareValidationCase(const fs::path& caseDir, const CaseConfig& config,
                            const CaseWriterOptions& writerOptions) {
   const nlohmann::json wanted = toJson(config);
   if (fs::exists(caseDir / "perceptfoam.json")) {
-    const nlohmann::json existing = readJsonFile((caseDir / "perceptfoam.json").string());
-    // Through the parser, so that fields added to the config since the case was written take
-    // their defaults (a case made before solver.ddtScheme existed ran Euler).
-    const nlohmann::json existingConfig =
-        toJson(parseCaseConfig(existing.at("config"), (caseDir / "perceptfoam.json").string()));
+    // A case made before solver.ddtScheme existed reads as Euler, which it ran.
+    const nlohmann::json existingConfig = toJson(readCaseConfig(caseDir));
     // A longer --duration runs the same case on (its wake may not have settled yet); the case
     // keeps its restart interval.
     nlohmann::json sameLength = wanted;
@@ -405,7 +402,8 @@ ValidationReport runValidation(const ValidationOptions& options) {
                         "] and divide the duration");
     }
   }
-  // The case config's own check (its field table) names the allowed time schemes.
+  // The case config's own check (its field table) names the allowed time schemes; done here, not
+  // only in the fail-early parse of the jobs below, so that the message names the option.
   if (options.ddtScheme)
     parseCaseConfig(validationCaseConfig(options, "small", "singleCylinder", 100),
                     "validate --ddt-scheme");

@@ -69,5 +69,6 @@ def main():
     if k == 1:
         raise SystemExit(f"compare_cases: no whole window between --from {args.start} and t = {last}")
 
+
 if __name__ == "__main__":
     main()

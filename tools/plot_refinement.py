@@ -10,8 +10,13 @@ shaded, and prints the same numbers as a table.
         data/validation/paperCoarse data/validation/paperCoarse-osc
 
 Each folder is read through its validation.json; a case found in several folders of the same
-preset is taken from the first one given, so pass the plain refinement series (not the frequency
-or time-step studies) in order.
+preset and time scheme is taken from the first one given, so pass the plain refinement series
+(not the frequency or time-step studies) in order. A case run with another time scheme than Euler
+(`validate --ddt-scheme backward`) is a series of its own, drawn with open squares, so the two
+schemes can be compared at equal cell counts:
+
+    tools/plot_refinement.py OUT.png ... data/validation/paperCoarse-osc \
+        data/validation/paperCoarse-osc-backward
 """
 import json
 import sys
@@ -26,7 +31,8 @@ CASES = [("cylinder100", "fixed cylinder, Re 100"), ("oscillating", "in-line osc
 
 
 def load_points(folders):
-    """{case: {quantity: [(cells, preset, measured, paper, tolerance)]}} in the order given."""
+    """{case: {(quantity, ddtScheme): [(cells, preset, measured, paper, tolerance)]}} in the
+    order given. Cases written before the scheme was recorded ran Euler."""
     points = {name: {} for name, _ in CASES}
     seen = set()
     for folder in folders:
@@ -34,14 +40,14 @@ def load_points(folders):
         if not path.is_file():
             sys.exit(f"{sys.argv[0]}: {path} not found (run driver validate into {folder} first)")
         for case in json.loads(path.read_text())["cases"]:
-            name = case["name"]
-            if name not in points or (name, case["preset"]) in seen:
+            name, scheme = case["name"], case.get("ddtScheme", "Euler")
+            if name not in points or (name, case["preset"], scheme) in seen:
                 continue
-            seen.add((name, case["preset"]))
+            seen.add((name, case["preset"], scheme))
             for q in case["quantities"]:
                 if q.get("paper") is None or q.get("measured") is None:
                     continue
-                points[name].setdefault(q["name"], []).append(
+                points[name].setdefault((q["name"], scheme), []).append(
                     (case["cells"], case["preset"], q["measured"], q["paper"], q["tolerance"]))
     return points
 
@@ -53,19 +59,29 @@ def main():
     points = load_points(folders)
     fig, axes = plt.subplots(1, len(CASES), figsize=(11, 4.2))
     for ax, (name, title) in zip(axes, CASES):
-        for index, (qname, rows) in enumerate(sorted(points[name].items())):
+        colours = {}  # one colour per quantity, shared by its schemes
+        # Euler first: it carries the band and the preset names.
+        series = sorted(points[name].items(), key=lambda item: (item[0][1] != "Euler", item[0]))
+        for index, ((qname, scheme), rows) in enumerate(series):
             rows.sort()
             cells = [r[0] for r in rows]
             errors = [100 * (r[2] / r[3] - 1) for r in rows]
-            line, = ax.plot(cells, errors, "o-", label=f"{qname} (paper {rows[0][3]:g})")
             tol = 100 * rows[0][4]
-            ax.axhspan(-tol, tol, color=line.get_color(), alpha=0.08)
-            ax.axhline(-tol, color=line.get_color(), lw=0.8, ls="--")
+            if scheme == "Euler":
+                line, = ax.plot(cells, errors, "o-", color=colours.get(qname),
+                                label=f"{qname} (paper {rows[0][3]:g})")
+                colours[qname] = line.get_color()
+                ax.axhspan(-tol, tol, color=line.get_color(), alpha=0.08)
+                ax.axhline(-tol, color=line.get_color(), lw=0.8, ls="--")
+            else:
+                line, = ax.plot(cells, errors, "s", mfc="none", ms=8, mew=1.5,
+                                color=colours.get(qname), label=f"{qname}, {scheme}")
+                colours.setdefault(qname, line.get_color())
             for r, e in zip(rows, errors):
                 if index == 0:  # name the presets once per panel
                     ax.annotate(r[1], (r[0], e), textcoords="offset points", xytext=(0, 7),
                                 ha="center", fontsize=8)
-                print(f"{name:12s} {r[1]:12s} {r[0]:7d} cells  {qname:13s} {r[2]:.4f}  "
+                print(f"{name:12s} {r[1]:12s} {scheme:8s} {r[0]:7d} cells  {qname:13s} {r[2]:.4f}  "
                       f"({e:+.1f}% of {r[3]:g}; target {tol:g}%)")
         ax.axhline(0, color="k", lw=0.6)
         ax.set_xscale("log")

@@ -68,8 +68,7 @@ def main():
             errors = [100 * (r[2] / r[3] - 1) for r in rows]
             tol = 100 * rows[0][4]
             if scheme == "Euler":
-                line, = ax.plot(cells, errors, "o-", color=colours.get(qname),
-                                label=f"{qname} (paper {rows[0][3]:g})")
+                line, = ax.plot(cells, errors, "o-", label=f"{qname} (paper {rows[0][3]:g})")
                 colours[qname] = line.get_color()
                 ax.axhspan(-tol, tol, color=line.get_color(), alpha=0.08)
                 ax.axhline(-tol, color=line.get_color(), lw=0.8, ls="--")

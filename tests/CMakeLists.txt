@@ -3,6 +3,11 @@ add_subdirectory(learning)
 if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_subdirectory(driver)
   add_subdirectory(faults)
+  # openfoam/apt-deb-src.sh (the deb-src list of prepare-openfoam-source.sh) on fake apt roots:
+  # bash only, no network, under a second; also where the plugin is not built.
+  add_test(NAME openfoam_source.apt_deb_src
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/openfoam_source/apt_deb_src_test.sh)
+  set_tests_properties(openfoam_source.apt_deb_src PROPERTIES LABELS driver)
   if(PERCEPTFOAM_BUILD_OPENFOAM_PLUGIN)
     add_subdirectory(solver)
     add_subdirectory(slurm)

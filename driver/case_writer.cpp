@@ -59,6 +59,14 @@ MeshParameters meshParameters(const MeshPreset& preset) {
   return mesh;
 }
 
+std::string searchBoxDivisions(long cellsPerProcessor, int zones) {
+  const long n = std::max(1L, long(std::floor(std::sqrt(double(cellsPerProcessor)))));
+  const std::string grid = "(" + std::to_string(n) + " " + std::to_string(n) + " 1)";
+  std::string list = "(";
+  for (int zone = 0; zone < zones; ++zone) list += (zone ? " " : "") + grid;
+  return list + ")";
+}
+
 double resolveDeltaT(const CaseConfig& config) {
   if (config.deltaT) return *config.deltaT;
   // Measured on the small mesh: max Courant ~0.5 at dt = 0.02 (0.1/5). Co ~ dt / h and h ~ 1/f.
@@ -122,6 +130,30 @@ void setEntry(std::string& dict, const std::string& key, const std::string& valu
   }
   const std::string padding = match[3].str();
   dict.replace(match.position(0), match.length(0), match[1].str() + key + padding + value + ";");
+}
+
+// Replaces the entries of a one-line sub-dictionary `name { ... }` of the template.
+void setOneLineBlock(std::string& dict, const std::string& name, const std::string& entries,
+                     const fs::path& file) {
+  const std::regex block("(^|\n)(" + name + ")([ \t]+)\\{[^\n]*\\}");
+  std::smatch match;
+  if (!std::regex_search(dict, match, block)) {
+    throw std::runtime_error(file.string() + ": template has no one-line block '" + name + "'");
+  }
+  dict.replace(match.position(0), match.length(0),
+               match[1].str() + name + match[3].str() + "{ " + entries + " }");
+}
+
+// The overset stencil's dictionary: inverseDistance reads a searchBoxDivisions of its own (one
+// vector, for a different purpose), so the tracking grids are written for the tracking method only.
+std::string oversetSearchEntries(const CaseConfig& config, const MeshParameters& mesh,
+                                 bool twoCylinders) {
+  std::string entries = "method " + config.solver.oversetMethod + ";";
+  if (config.solver.oversetMethod == "trackingInverseDistance") {
+    entries += " searchBoxDivisions " +
+               searchBoxDivisions(mesh.totalCells(twoCylinders), twoCylinders ? 3 : 2) + ";";
+  }
+  return entries;
 }
 
 // Replaces the sub-dictionary `name { ... }` (indented as in the template) with `replacement`.
@@ -240,6 +272,8 @@ nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
   setNumber("nOuterCorrectors", config.solver.nOuterCorrectors);
   setNumber("pTolerance", config.solver.pTolerance);
   set("ddtScheme", config.solver.ddtScheme);
+  setOneLineBlock(parameters, "oversetSearch", oversetSearchEntries(config, mesh, twoCylinders),
+                  parametersFile);
   setNumber("obstacleY0", 0.0);
   setNumber("agentY0", config.agent.y0);
   set("agentWaitForCommands", flag(config.agent.waitForCommands));

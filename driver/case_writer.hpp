@@ -41,6 +41,14 @@ struct MeshParameters {
 };
 MeshParameters meshParameters(const MeshPreset& preset);
 
+// trackingInverseDistance's searchBoxDivisions: one voxel grid (n n 1) per mesh zone (background
+// and each disc), over the zone's bounding box. The grid also decides the hole cutting (voxels
+// touched by a wall mark the cells inside it), so it is what changes the solution. Rule:
+// n = floor(sqrt(cells)), the grid inverseDistance derives for itself (inverseDistance-
+// CellCellStencil.C), so that both methods cut the same holes and give identical samples. A
+// decomposed run counts one processor's cells (each processor voxelises its own part).
+std::string searchBoxDivisions(long cellsPerProcessor, int zones);
+
 // The time step: the configured one, or sampleInterval / k with the smallest k that keeps the
 // estimated maximum Courant number below maxCourant. The estimate scales the small mesh's
 // measured Courant number (0.5 at dt 0.02 with the agent moving at the SPEC's top speed) with

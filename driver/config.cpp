@@ -206,6 +206,13 @@ const std::vector<FieldSpec>& fieldSpecs() {
        "",
        "time derivative: Euler (first order, the overset tutorial's) or backward (second "
        "order; validation)"},
+      {"solver.oversetMethod",
+       Kind::Choice,
+       {},
+       {"trackingInverseDistance", "inverseDistance"},
+       "",
+       "overset donor search: trackingInverseDistance (a voxel grid per mesh zone, ~1.8x "
+       "faster) or inverseDistance (OpenFOAM's classic octree search); the same donors"},
   };
   return specs;
 }
@@ -553,6 +560,7 @@ CaseConfig parseCaseConfig(const nlohmann::json& root, const std::string& source
     r.integer(*solver, "solver", "nOuterCorrectors", s.nOuterCorrectors);
     r.number(*solver, "solver", "pTolerance", s.pTolerance);
     r.choice(*solver, "solver", "ddtScheme", s.ddtScheme);
+    r.choice(*solver, "solver", "oversetMethod", s.oversetMethod);
   }
   checkCrossFields(c, r);
   return c;
@@ -614,7 +622,8 @@ nlohmann::json toJson(const CaseConfig& c) {
        {{"nCorrectors", c.solver.nCorrectors},
         {"nOuterCorrectors", c.solver.nOuterCorrectors},
         {"pTolerance", c.solver.pTolerance},
-        {"ddtScheme", c.solver.ddtScheme}}},
+        {"ddtScheme", c.solver.ddtScheme},
+        {"oversetMethod", c.solver.oversetMethod}}},
   };
 }
 

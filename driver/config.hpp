@@ -75,6 +75,11 @@ struct SolverConfig {
   // Time scheme of fvSchemes' ddtSchemes. Euler (first order) is what every data set and policy
   // was made with; backward (second order) closes the oscillating validation case's time error.
   std::string ddtScheme = "Euler";
+  // How the overset stencil finds donor cells (fvSchemes' oversetInterpolation method).
+  // trackingInverseDistance searches a voxel grid per mesh zone, walking from a seed cell, where
+  // inverseDistance rebuilds octrees over every cell each step (~40% of a small run's time); both
+  // give the same donors (tests/solver/overset_method_test.cpp).
+  std::string oversetMethod = "trackingInverseDistance";
 };
 
 struct CaseConfig {

@@ -50,6 +50,7 @@ TEST(Config, EmptyObjectGivesAllDefaults) {
   EXPECT_EQ(c.solver.nOuterCorrectors, 1);
   EXPECT_EQ(c.solver.pTolerance, 1e-6);
   EXPECT_EQ(c.solver.ddtScheme, "Euler");
+  EXPECT_EQ(c.solver.oversetMethod, "trackingInverseDistance");
 }
 
 TEST(Config, ReadsEveryKindOfField) {
@@ -97,7 +98,7 @@ TEST(Config, UnknownFieldsAreRejectedWithTheAllowedList) {
             "obstacle, agent, solver)");
   EXPECT_EQ(errorOf(R"({"solver": {"nCorrector": 2}})"),
             "cfg.json: unknown field 'solver.nCorrector' (allowed: nCorrectors, "
-            "nOuterCorrectors, pTolerance, ddtScheme)");
+            "nOuterCorrectors, pTolerance, ddtScheme, oversetMethod)");
 }
 
 TEST(Config, WrongTypesAreRejected) {
@@ -181,6 +182,13 @@ TEST(Config, OutOfRangeValuesAreRejected) {
   EXPECT_EQ(errorOf(R"({"solver": {"ddtScheme": "CrankNicolson"}})"),
             "cfg.json: field 'solver.ddtScheme' = \"CrankNicolson\" is not allowed (one of: "
             "Euler, backward)");
+  EXPECT_EQ(errorOf(R"({"solver": {"oversetMethod": "cellVolumeWeight"}})"),
+            "cfg.json: field 'solver.oversetMethod' = \"cellVolumeWeight\" is not allowed (one "
+            "of: trackingInverseDistance, inverseDistance)");
+  EXPECT_EQ(parseCaseConfig(json::parse(R"({"solver": {"oversetMethod": "inverseDistance"}})"),
+                            "cfg.json")
+                .solver.oversetMethod,
+            "inverseDistance");
 }
 
 TEST(Config, AgentCommandsFollowTheCommandFileRules) {

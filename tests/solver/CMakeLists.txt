@@ -54,3 +54,9 @@ perceptfoam_solver_test(fault_solver_tests fault_solver_test.cpp driver_openfoam
 add_test(NAME solver.faults COMMAND fault_solver_tests)
 set_tests_properties(solver.faults PROPERTIES LABELS "solver;faults" TIMEOUT 1500 COST 300
                      FIXTURES_REQUIRED fault_table)
+
+# The two overset donor searches (solver.oversetMethod) give identical samples: a data-set case,
+# the single oscillating cylinder, fast moves, a coupled case and `mpirun -np 2` (a few minutes).
+perceptfoam_solver_test(overset_method_tests overset_method_test.cpp driver_openfoam)
+gtest_discover_tests(overset_method_tests PROPERTIES LABELS solver TIMEOUT 900 COST 200
+                     DISCOVERY_TIMEOUT 60)

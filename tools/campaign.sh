@@ -1,0 +1,97 @@
+#!/usr/bin/env bash
+# Long runs that span sessions, one command each: start (or resume) in the background from a
+# frozen copy of the binaries, show where they stand, stop them at a restart point, pack their
+# state into data/partial/ so that a fresh checkout resumes them. The ledger of what runs is
+# data/LEDGER.md.
+#
+#   tools/campaign.sh start  NAME   resume NAME in the background (unpacks data/partial/NAME/ first
+#                                   when runs/NAME is absent; freezes the binaries once)
+#   tools/campaign.sh status [NAME] each case's simulated time and the log's last line
+#   tools/campaign.sh stop   NAME   stop the solvers and the driver (SIGTERM); the next start
+#                                   goes on from each case's last written time
+#   tools/campaign.sh pack   NAME   pack every unfinished case of a stopped NAME into
+#                                   data/partial/NAME/<case>.tar.xz
+# Campaigns (NAME):
+#   datasets-paper   driver dataset --preset paper (train 5,000 units, tests 4 x 500), 2 jobs
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+action=${1:?usage: campaign.sh start|status|stop|pack NAME}
+name=${2:-datasets-paper}
+runs="$root/runs/$name"
+bin="$runs/bin"                 # the frozen driver and plugin this campaign runs with
+partial="$root/data/partial/$name"
+
+command_of() {
+  case "$1" in
+    datasets-paper)
+      echo "$bin/driver dataset --preset paper --out $runs/datasets --jobs 2" ;;
+    *) echo "campaign: unknown campaign '$1' (known: datasets-paper)" >&2; exit 2 ;;
+  esac
+}
+cases_of() { find "$runs" -mindepth 2 -maxdepth 3 -name perceptfoam.json -printf '%h\n' 2>/dev/null | sort; }
+latest_time() { (cd "$1" && ls -d [0-9]* 2>/dev/null | grep -E '^[0-9.e+-]+$' | while read -r t; do [ -f "$t/U" ] && echo "$t"; done | sort -g | tail -n 1); }
+end_time() { /usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['config']['endTime'])" "$1/perceptfoam.json"; }
+
+case "$action" in
+  start)
+    cmd=$(command_of "$name")
+    if [ -f "$runs/pid" ] && kill -0 "$(cat "$runs/pid")" 2>/dev/null; then
+      echo "campaign: $name runs already (pid $(cat "$runs/pid"))"; exit 0
+    fi
+    mkdir -p "$runs"
+    if [ -d "$partial" ] && [ -z "$(cases_of)" ]; then
+      for pack in "$partial"/*.tar.xz; do
+        echo "campaign: unpacking $pack"
+        mkdir -p "$runs/datasets" && tar -xJf "$pack" -C "$runs/datasets"
+      done
+    fi
+    if [ ! -x "$bin/driver" ]; then
+      [ -x build/driver/driver ] || { echo "campaign: build first (tools/test.sh)" >&2; exit 1; }
+      mkdir -p "$bin/lib"
+      cp build/driver/driver "$bin/" && cp build/lib/*.so "$bin/lib/"
+      git rev-parse HEAD > "$bin/REVISION"
+      echo "campaign: froze the binaries of $(cat "$bin/REVISION") into $bin"
+    fi
+    echo "$(date -u +%FT%TZ) start: $cmd" >> "$runs/history.log"
+    PERCEPTFOAM_LIB_DIR="$bin/lib" nohup $cmd >> "$runs/log" 2>&1 &
+    echo $! > "$runs/pid"
+    echo "campaign: $name started (pid $!, log $runs/log)"
+    ;;
+  status)
+    running="stopped"
+    [ -f "$runs/pid" ] && kill -0 "$(cat "$runs/pid")" 2>/dev/null && running="running (pid $(cat "$runs/pid"))"
+    echo "campaign $name: $running, binaries $(cat "$bin/REVISION" 2>/dev/null || echo none)"
+    for c in $(cases_of); do
+      echo "  $(basename "$c"): written t = $(latest_time "$c") of $(end_time "$c")"
+    done
+    [ -f "$runs/log" ] && tail -n 2 "$runs/log" | sed 's/^/  log: /'
+    ;;
+  stop)
+    [ -f "$runs/pid" ] || { echo "campaign: $name has no pid file"; exit 0; }
+    pid=$(cat "$runs/pid")
+    # The solvers first (each case's last written time is its restart point), then the driver.
+    for solver in $(pgrep -f overPimpleDyMFoam || true); do
+      case "$(readlink "/proc/$solver/cwd" 2>/dev/null)" in "$runs"/*) kill -TERM "$solver" || true ;; esac
+    done
+    pkill -TERM -P "$pid" 2>/dev/null || true
+    kill -TERM "$pid" 2>/dev/null || true
+    echo "$(date -u +%FT%TZ) stop" >> "$runs/history.log"
+    echo "campaign: $name stopped"
+    ;;
+  pack)
+    if [ -f "$runs/pid" ] && kill -0 "$(cat "$runs/pid")" 2>/dev/null; then
+      echo "campaign: stop $name first (its latest time folder may be half written)" >&2; exit 1
+    fi
+    mkdir -p "$partial"
+    for c in $(cases_of); do
+      if [ -f "$c.h5" ]; then echo "campaign: $(basename "$c") finished ($c.h5)"; continue; fi
+      latest=$(latest_time "$c")
+      # Time folders after the last complete one are dropped (a solver stopped mid-write).
+      (cd "$c" && for t in $(ls -d [0-9]* | grep -E '^[0-9.e+-]+$'); do
+         [ "$(echo "$t > $latest" | bc -l)" = 1 ] && rm -rf "$t"; done; true)
+      tools/pack_partial_case.sh "$c" "$partial/$(basename "$c").tar.xz"
+    done
+    ;;
+  *) echo "usage: campaign.sh start|status|stop|pack NAME" >&2; exit 2 ;;
+esac

@@ -18,7 +18,7 @@
 # Usage: benchmarks/solver_cost.sh [WORK_DIR] [PRESETS...]   (default: all four presets)
 #   env DEV_small DEV_medium ... (developing units per preset; defaults 30, 10, 3, 3),
 #       UNITS_small ... (timed units, >= ~30 wall s each; defaults 10, 2, 0.3, 0.3), PAIR_UNITS (default 10, 0 = skip),
-#       LEVERS (default 0), LEVER_UNITS (default 10), SKIP_NP2=1
+#       LEVERS (default 0), LEVER_UNITS (default 10), SKIP_NP2=1, SKIP_COST=1 (parts 2-3 only)
 # Nothing else should run on the machine meanwhile (serial runs use one core, np 2 both).
 set -euo pipefail
 shopt -s inherit_errexit   # a failure inside $(...) stops the script too
@@ -29,7 +29,7 @@ presets=("$@"); [ ${#presets[@]} -gt 0 ] || presets=(small medium paperCoarse pa
 declare -A dev_default=([small]=30 [medium]=10 [paperCoarse]=3 [paperFine]=3)
 declare -A units_default=([small]=10 [medium]=2 [paperCoarse]=0.3 [paperFine]=0.3)
 pair_units="${PAIR_UNITS:-10}"
-mkdir -p "$work"
+mkdir -p "$work" && work=$(cd "$work" && pwd)   # absolute: the helpers cd into cases
 export WM_PROJECT_DIR=/usr/share/openfoam   # for foamDictionary (cases source their own)
 py=/usr/bin/python3
 
@@ -96,6 +96,7 @@ EOD
 
 # ---- 1. cost per preset -----------------------------------------------------------------------
 results="$work/cost.tsv"
+if [ -z "${SKIP_COST:-}" ]; then
 printf "preset\tcells\tdt\tvariant\twall_per_unit\tcpu_per_unit\n" > "$results"
 for preset in "${presets[@]}"; do
   dev_var="DEV_$preset"; units_var="UNITS_$preset"
@@ -146,6 +147,7 @@ for variant in ("tracking-serial", "classic-serial"):
         print(f"cost exponent ({variant}, wall-s per unit vs cells, least squares over "
               f"{len(pts)} presets): {slope:.2f}")
 EOD
+fi
 
 # ---- 2. data rate: two small cases side by side ------------------------------------------------
 if [ "$pair_units" != 0 ]; then
@@ -165,19 +167,29 @@ if [ "${LEVERS:-0}" = 1 ]; then
   base=$(developed small "${DEV_small:-${dev_default[small]}}" "${UNITS_small:-${units_default[small]}}")
   dev=$(param "$base" endTime); lever_units=${LEVER_UNITS:-10}
   end=$($py -c "print($dev + $lever_units)")
-  # lever NAME SED-ON-fvSolution [ENVIRONMENT]: a variant of the default (tracking, serial) case.
-  lever() {
+  # lever NAME SED-ON-fvSolution [ENVIRONMENT]: a variant of the default (tracking, serial) case,
+  # run right after a run of the default itself, so that a drift of the machine's speed hits both
+  # (the ratio is taken within the pair).
+  solve_variant() {
     local dir="$work/levers/$1"; fork "$base" "$dir" "$end"
     [ -n "$2" ] && sed -i -E "$2" "$dir/system/fvSolution"
     [ -n "${3:-}" ] && echo "export $3" >> "$dir/caseEnvironment"
-    if solve_serial "$dir"; then
-      printf "%s\t%s\n" "$1" "$(per_unit "$dir/log.run" ClockTime)"
+    solve_serial "$dir"
+  }
+  pair=0
+  lever() {
+    pair=$((pair + 1))
+    solve_variant "default-$pair" ""
+    if solve_variant "$1" "$2" "${3:-}"; then
+      printf "%s\t%s\t%s\n" "$1" "$(per_unit "$work/levers/$1/log.run" ClockTime)" \
+        "$(per_unit "$work/levers/default-$pair/log.run" ClockTime)"
     else
-      printf "%s\tfailed: %s\n" "$1" "$(grep -m1 -A3 'FOAM FATAL' "$dir/log.run" | tail -n 2 | tr -s ' \n' ' ')"
+      printf "%s\tfailed: %s\t%s\n" "$1" \
+        "$(grep -m1 -A3 'FOAM FATAL' "$work/levers/$1/log.run" | tail -n 2 | tr -s ' \n' ' ')" \
+        "$(per_unit "$work/levers/default-$pair/log.run" ClockTime)"
     fi
   }
   {
-    lever default ""
     lever p-relTol-0.05 '/^    p$/,/^    \}/ s/relTol( +)0.01;/relTol\10.05;/'
     lever p-GAMG '/^    p$/,/^    \}/ { s/solver( +)PBiCGStab;/solver\1GAMG; smoother DILUGaussSeidel;/; s/ *preconditioner +DILU;//; }'
     lever pFinal-tol-1e-5 '/^    pFinal$/,/^    \}/ s/relTol( +)0;/relTol\10; tolerance 1e-05;/'
@@ -185,27 +197,46 @@ if [ "${LEVERS:-0}" = 1 ]; then
     # Allocation churn: glibc serves blocks over 128 kB (every field) by mmap and unmaps them on
     # free, so each step's temporaries fault their pages in again; keep them in the heap instead.
     lever malloc-heap "" "GLIBC_TUNABLES=glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=268435456"
+    # Or another allocator that keeps freed pages (Debian's libjemalloc2, libtcmalloc-minimal4).
+    for lib in /usr/lib/x86_64-linux-gnu/libjemalloc.so.2 /usr/lib/x86_64-linux-gnu/libtcmalloc_minimal.so.4; do
+      if [ -f "$lib" ]; then lever "preload-$(basename "$lib" | cut -d. -f1)" "" "LD_PRELOAD=$lib"; fi
+    done
   } > "$work/levers.tsv"
   $py - "$work/levers" "$work/levers.tsv" "$dev" <<'EOD'
 import glob, os, sys
 import numpy as np
 root, table, t0 = sys.argv[1], sys.argv[2], float(sys.argv[3])
-rate = dict(line.split("\t", 1) for line in open(table).read().split("\n") if line)
+rows = [line.split("\t") for line in open(table).read().split("\n") if line]
 def stats(name):
     path = glob.glob(os.path.join(root, name, "postProcessing", "agentTaps", "*", "samples.dat"))[0]
     a = np.loadtxt(path, comments="#")
     a = a[a[:, 0] > t0 + 1e-9]
     return a[:, 3].mean(), np.ptp(a[:, 4]) / 2, a[:, 5].mean(), np.ptp(a[:, 6]) / 2
-ref = stats("default")
-print("| lever | wall-s/unit | vs default | agent mean Cd | agent Cl amplitude | obstacle mean Cd | obstacle Cl amplitude |")
-print("|---|---|---|---|---|---|---|")
-for name in rate:
-    if rate[name].startswith("failed"):
-        print(f"| {name} | {rate[name]} | | | | | |")
+def cpu_and_iterations(name):
+    # CPU s per unit (ExecutionTime, 0.01 s resolution) and p solver iterations per step: the
+    # iterations are deterministic, so they show a solver lever's effect through the noise.
+    times, cpu, p_iterations, steps, t = [], [], 0, 0, 0.0
+    for line in open(os.path.join(root, name, "log.run")):
+        if line.startswith("Time = "):
+            t = float(line.split()[2]); steps += 1
+        elif line.startswith("ExecutionTime = "):
+            times.append(t); cpu.append(float(line.split()[2]))
+        elif "Solving for p," in line:
+            p_iterations += int(line.rsplit("No Iterations", 1)[1])
+    return (cpu[-1] - cpu[0]) / (times[-1] - times[0]), p_iterations / max(1, steps)
+ref = stats("default-1")  # every default run gives the same samples (checked below)
+print("| lever | wall-s/unit | its default run | ratio | CPU ratio | p iterations/step (default) | agent mean Cd | agent Cl amplitude | obstacle mean Cd | obstacle Cl amplitude |")
+print("|---|---|---|---|---|---|---|---|---|---|")
+for k, (name, rate, default) in enumerate(rows, start=1):
+    assert stats(f"default-{k}") == ref, "the default runs differ"
+    if rate.startswith("failed"):
+        print(f"| {name} | {rate} | {float(default):.2f} | | | | | | | |")
         continue
     s = stats(name)
     rel = [f"{100 * (x - r) / r:+.3f}%" for x, r in zip(s, ref)]
-    print(f"| {name} | {float(rate[name]):.2f} | {float(rate[name]) / float(rate['default']):.2f} | "
+    (cpu, its), (cpu0, its0) = cpu_and_iterations(name), cpu_and_iterations(f"default-{k}")
+    print(f"| {name} | {float(rate):.2f} | {float(default):.2f} | {float(rate) / float(default):.3f} | "
+          f"{cpu / cpu0:.3f} | {its:.1f} ({its0:.1f}) | "
           + " | ".join(f"{x:.4f} ({d})" for x, d in zip(s, rel)) + " |")
 EOD
 fi

@@ -29,14 +29,16 @@ using learning::Mat;
 
 PhysicalAction physicalAction(double x0, double x1, const ActionBounds& b) {
   x0 = std::clamp(x0, -1.0, 1.0), x1 = std::clamp(x1, -1.0, 1.0);
-  return {b.posMax * x0, b.velMin + (b.velMax - b.velMin) * 0.5 * (x1 + 1.0)};
+  return {x0, b.velMin + (b.velMax - b.velMin) * 0.5 * (x1 + 1.0)};
 }
 
 AgentMove agentMove(const PhysicalAction& a, double y, const ActionBounds& b) {
-  // Cross the centreline: the target lies on the other side of y = 0 (a_pos's own sign at 0).
-  const double side = y > 0 ? -1.0 : y < 0 ? 1.0 : (a.aPos < 0 ? -1.0 : 1.0);
+  // Cross the centreline: the target lies on the other side of y = 0 (from y = 0: +y, a fixed
+  // convention, so that the distance out is the policy's whole choice).
+  const double side = y > 0 ? -1.0 : 1.0;
+  const double distance = b.posMax * 0.5 * (std::clamp(a.aPos, -1.0, 1.0) + 1.0);
   AgentMove move;
-  move.yTarget = side * std::min(std::abs(a.aPos), b.posMax);
+  move.yTarget = side * distance;
   const double speed = std::clamp(a.aVel, b.velMin, b.velMax);
   move.duration = std::max(std::abs(move.yTarget - y) / speed, b.minMoveTime);
   return move;
@@ -62,7 +64,11 @@ const std::vector<TrainingField>& rlFields() {
        {0.1, 1e6},
        {},
        "simulated units run once before the first episode (developed flow)"},
-      {"posMax", FieldKind::Number, {0.01, 1}, {}, "largest |a_pos| (targets stay in [-1, 1])"},
+      {"posMax",
+       FieldKind::Number,
+       {0.01, 1},
+       {},
+       "largest |y'|: a move goes to |y'| = posMax (a_pos + 1) / 2 across the centreline"},
       {"velMin", FieldKind::Number, {0.01, 10}, {}, "smallest a_vel (mean speed of a move)"},
       {"velMax", FieldKind::Number, {0.01, 10}, {}, "largest a_vel"},
       {"minMoveTime", FieldKind::Number, {0.1, 1000}, {}, "shortest move duration"},
@@ -82,6 +88,18 @@ const std::vector<TrainingField>& rlFields() {
       {"policyLr", FieldKind::Number, {0, 1}, {}, "Adam learning rate of the policy network"},
       {"valueLr", FieldKind::Number, {0, 1}, {}, "Adam learning rate of the value network"},
       {"maxGradNorm", FieldKind::Number, {0, 1e6}, {}, "global gradient-norm clip (0 = off)"},
+      {"targetKl",
+       FieldKind::Number,
+       {0, 10},
+       {},
+       "KL early stopping: an update ends after an epoch whose mean approx KL > 1.5 targetKl "
+       "(0 = off)"},
+      {"centreRewards",
+       FieldKind::Bool,
+       {},
+       {},
+       "subtract the mean reward of every action so far before GAE (returns near the value "
+       "net's scale)"},
       {"normaliseAdvantages", FieldKind::Bool, {}, {}, "normalise advantages per update"},
       {"trainPerception",
        FieldKind::Bool,
@@ -128,6 +146,8 @@ json RlConfig::toJson() const {
           {"policyLr", policyLr},
           {"valueLr", valueLr},
           {"maxGradNorm", maxGradNorm},
+          {"targetKl", targetKl},
+          {"centreRewards", centreRewards},
           {"normaliseAdvantages", normaliseAdvantages},
           {"trainPerception", trainPerception},
           {"maxRetries", maxRetries},
@@ -139,6 +159,8 @@ RlConfig rlPreset(const std::string& name) {
   RlConfig c;
   if (name == "paper") {
     c.mesh = "paperCoarse";
+  } else if (name == "paperSmall") {
+    // The campaign: the paper's numbers (the defaults) on the small mesh, two cores.
   } else if (name == "reduced") {
     // Two cores: ~15 simulated units per episode on the small mesh (~2 min), 30 episodes a run.
     c.episodes = 30;
@@ -164,7 +186,8 @@ RlConfig rlPreset(const std::string& name) {
     c.ppoEpochs = 2;
     c.minibatch = 2;
   } else {
-    throw ConfigError("rl: unknown --preset '" + name + "' (allowed: reduced, paper, tiny)");
+    throw ConfigError("rl: unknown --preset '" + name +
+                      "' (allowed: reduced, paper, paperSmall, tiny)");
   }
   return c;
 }
@@ -193,6 +216,8 @@ RlConfig parseRlConfig(const json& j, const std::string& source, RlConfig c) {
   r.number("policyLr", c.policyLr);
   r.number("valueLr", c.valueLr);
   r.number("maxGradNorm", c.maxGradNorm);
+  r.number("targetKl", c.targetKl);
+  r.boolean("centreRewards", c.centreRewards);
   r.boolean("normaliseAdvantages", c.normaliseAdvantages);
   r.boolean("trainPerception", c.trainPerception);
   r.integer("maxRetries", c.maxRetries);
@@ -360,6 +385,8 @@ struct EpisodeRecord {
   double meanCd = 0;
   std::vector<double> time, agentY, agentCd;
   int retries = 0;
+  double bootstrapValue = 0;  // value of the state after the last action (GAE's V_T)
+  double rewardBaseline = 0;  // subtracted from the rewards before GAE (centreRewards)
 };
 
 class RlRun {
@@ -377,6 +404,7 @@ class RlRun {
     hp.gamma = c_.gamma, hp.gae_lambda = c_.gaeLambda, hp.clip = c_.clip;
     hp.epochs = c_.ppoEpochs, hp.minibatch = c_.minibatch;
     hp.policy_lr = c_.policyLr, hp.value_lr = c_.valueLr, hp.max_grad_norm = c_.maxGradNorm;
+    hp.target_kl = c_.targetKl;
     hp.normalise_advantages = c_.normaliseAdvantages;
     hp.train_perception = c_.trainPerception;
     schedule_.start = c_.stdStart, schedule_.end = c_.stdEnd, schedule_.episodes = c_.stdEpisodes;
@@ -447,10 +475,11 @@ class RlRun {
       std::vector<std::vector<learning::Transition>> trajectories(static_cast<size_t>(count));
       runRound(first, count, std, states, records, trajectories);
 
-      // The update on the merged rollout (the random reference does not learn).
+      // The update on the merged rollout (the references do not learn).
       Stopwatch learner;
       learning::UpdateStats stats;
-      if (encoder_ != "random") {
+      if (learns()) {
+        finishTrajectories(records, trajectories);
         std::vector<learning::Transition> rollout;
         for (auto& t : trajectories) rollout.insert(rollout.end(), t.begin(), t.end());
         stats = agent_->update(rollout, std, updateRng_);
@@ -486,7 +515,7 @@ class RlRun {
       }
     }
     for (auto& env : envs_) env->close();
-    if (encoder_ != "random") {
+    if (learns()) {
       learning::save_weights((dir_ / "policy.json").string(), agent_->policy());
       learning::save_weights((dir_ / "value.json").string(), agent_->value_net());
     }
@@ -502,6 +531,9 @@ class RlRun {
 
  private:
   fs::path envDir(int i) const { return dir_ / ("env" + std::to_string(i)); }
+
+  // The references (random, stationary) act without a policy and never update.
+  bool learns() const { return encoder_ == "pretrained" || encoder_ == "baseline"; }
 
   bool isSnapshotEpisode(int episode) const {
     if (c_.snapshotEpisodes.empty()) return episode == 1 || episode == c_.episodes;
@@ -613,6 +645,8 @@ class RlRun {
       Eigen::VectorXf x(2);
       if (encoder_ == "random") {
         x << float(s.rng.uniform(-1, 1)), float(s.rng.uniform(-1, 1));
+      } else if (encoder_ == "stationary") {
+        x << -1.0f, 0.0f;  // a_pos = -1: hold the centreline for minMoveTime
       } else {
         const learning::ActionChoice choice = agent_->act(t.window, std, s.rng);
         x = choice.action;
@@ -643,18 +677,33 @@ class RlRun {
                            {"y_target", move.yTarget},
                            {"t_start", t0},
                            {"t_end", env.time()}});
+      t.step = a;
       trajectory.push_back(std::move(t));
     }
     s.time = env.time(), s.agentY = env.agentY();
     r.tEnd = s.time;
     r.meanCd = cdSum / double(std::max(1L, cdCount));
-    if (encoder_ != "random") {
+    if (learns()) {
       Stopwatch learner;
-      learning::finish_trajectory(trajectory, agent_->value(s.frames.matrix()), c_.gamma,
-                                  c_.gaeLambda);
+      r.bootstrapValue = agent_->value(s.frames.matrix());
       r.learnerSeconds += learner.seconds();
     }
     r.wallSeconds = wall.seconds();
+  }
+
+  // Advantages of the round's trajectories, in episode order (the centring baseline counts the
+  // rewards of every episode up to and including the one it is applied to).
+  void finishTrajectories(std::vector<EpisodeRecord>& records,
+                          std::vector<std::vector<learning::Transition>>& trajectories) {
+    for (size_t i = 0; i < trajectories.size(); ++i) {
+      for (const learning::Transition& t : trajectories[i]) rewardSum_ += t.reward, ++rewardCount_;
+      const double baseline = c_.centreRewards && rewardCount_ ? rewardSum_ / rewardCount_ : 0.0;
+      records[i].rewardBaseline = baseline;
+      std::vector<learning::Transition>& trajectory = trajectories[i];
+      for (learning::Transition& t : trajectory) t.reward -= baseline;
+      // The bootstrap value estimates a centred return too: it is the same network's output.
+      learning::finish_trajectory(trajectory, records[i].bootstrapValue, c_.gamma, c_.gaeLambda);
+    }
   }
 
   json logLine(const EpisodeRecord& r, const learning::UpdateStats& u) const {
@@ -671,12 +720,16 @@ class RlRun {
                  {"wall_s", r.wallSeconds},
                  {"learner_s", r.learnerSeconds},
                  {"retries", r.retries}};
-    if (encoder_ != "random") {
+    if (learns()) {
       line["policy_loss"] = u.policy_loss;
       line["value_loss"] = u.value_loss;
       line["approx_kl"] = u.approx_kl;
       line["clip_fraction"] = u.clip_fraction;
       line["gradient_steps"] = u.gradient_steps;
+      line["epochs"] = u.epochs;
+      line["explained_variance"] = u.explained_variance;
+      line["advantage_step_correlation"] = u.advantage_step_correlation;
+      line["reward_baseline"] = r.rewardBaseline;
     }
     return line;
   }
@@ -696,9 +749,11 @@ class RlRun {
               {"wall_seconds", wallAtCheckpoint_},
               {"envs", envs},
               {"update_rng", learning::rng_to_json(updateRng_)},
+              {"reward_sum", rewardSum_},
+              {"reward_count", rewardCount_},
               {"last_log", logLines},
               {"last_trajectory", trajectoryLines}};
-    if (encoder_ != "random") j["agent"] = agent_->state_to_json();
+    if (learns()) j["agent"] = agent_->state_to_json();
     // Rotation: the previous checkpoint stays until the new one is completely on disk.
     writeCheckpointFile(path.string(), previous.string(), j);
   }
@@ -719,7 +774,9 @@ class RlRun {
     learnerSeconds_ = j.at("learner_seconds").get<double>();
     wallBefore_ = j.value("wall_seconds", 0.0);  // absent in checkpoints of before 2026-12-15
     learning::rng_from_json(j.at("update_rng"), updateRng_);
-    if (encoder_ != "random") agent_->state_from_json(j.at("agent"), used);
+    rewardSum_ = j.value("reward_sum", 0.0);  // absent before centreRewards existed
+    rewardCount_ = j.value("reward_count", 0L);
+    if (learns()) agent_->state_from_json(j.at("agent"), used);
     std::vector<EnvState> states;
     for (const json& e : j.at("envs")) states.push_back(envStateFromJson(e, c_.window));
     // Logs: exactly the checkpointed episodes (a kill between checkpoint and log loses nothing,
@@ -768,6 +825,8 @@ class RlRun {
   double learnerSeconds_ = 0;
   double wallBefore_ = 0;        // wall seconds of the run before this invocation (resumed)
   double wallAtCheckpoint_ = 0;  // the run's wall seconds when the last checkpoint was written
+  double rewardSum_ = 0;         // of every action's raw reward so far (centreRewards)
+  long rewardCount_ = 0;
 };
 
 }  // namespace
@@ -786,8 +845,9 @@ RlResult runRl(const RlOptions& options) {
   std::vector<std::string> encoders = options.encoders;
   if (encoders.empty()) encoders = {"pretrained"};
   for (const std::string& e : encoders) {
-    if (e != "pretrained" && e != "baseline" && e != "random")
-      throw ConfigError("rl: --encoder must be pretrained, baseline or random, not '" + e + "'");
+    if (e != "pretrained" && e != "baseline" && e != "random" && e != "stationary")
+      throw ConfigError("rl: --encoder must be pretrained, baseline, random or stationary, not '" +
+                        e + "'");
     if (e == "pretrained" && options.weights.empty())
       throw ConfigError(
           "rl: --encoder pretrained needs --weights FILE (the encoder.json of "

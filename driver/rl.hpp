@@ -43,9 +43,13 @@ struct ActionBounds {
 struct PhysicalAction {
   double aPos = 0, aVel = 0;
 };
-// A policy output x in [-1, 1]^2 (clipped first) -> a_pos = posMax x_0, a_vel linear in x_1.
+// A policy output x in [-1, 1]^2 (clipped first) -> a_pos = x_0, a_vel linear in x_1 over
+// [velMin, velMax].
 PhysicalAction physicalAction(double x0, double x1, const ActionBounds& bounds);
-// The move that executes `action` from agent position y: crosses the centreline.
+// The move that executes `action` from agent position y: to |y'| = posMax (a_pos + 1) / 2 (a_pos
+// = -1 the centreline, +1 posMax out; monotone, so the policy's sign is never thrown away) on
+// the side opposite y (from y = 0: the +y side), at mean speed a_vel, taking at least
+// minMoveTime.
 AgentMove agentMove(const PhysicalAction& action, double y, const ActionBounds& bounds);
 
 // ---- Configuration ----
@@ -55,7 +59,9 @@ struct RlConfig {
   int episodes = 100;
   int actionsPerEpisode = 10;
   int window = 100;          // frames of pressure in a state (100 = 10 units)
-  double developTime = 100;  // simulated units before the first episode (developed flow)
+  // Simulated units before the first episode: the held agent's Cd still drifts after 60 (0.638
+  // over t 40-60, 0.593 over t 140-160, data/reduced/test4.h5), hence 150.
+  double developTime = 150;
   ActionBounds bounds;
   double stdStart = 0.5, stdEnd = 0.05;  // action std in policy units ([-1, 1] per dimension)
   int stdEpisodes = 100;                 // episodes over which the std falls
@@ -64,7 +70,12 @@ struct RlConfig {
   double gamma = 0.99, gaeLambda = 0.95, clip = 0.2;
   int ppoEpochs = 10, minibatch = 10;
   double policyLr = 1e-4, valueLr = 1e-3, maxGradNorm = 0.5;
+  double targetKl = 0.0;  // KL early stopping per update (0 = off)
   bool normaliseAdvantages = true;
+  // Rewards minus the mean reward of every action so far (this episode's included) before GAE:
+  // returns of a continuing task at gamma 0.99 are ~100x a reward, far from a fresh value net,
+  // and without centring the advantages rank the steps of an episode, not its actions.
+  bool centreRewards = true;
   bool trainPerception = true;
   int maxRetries = 2;  // redos of an episode whose solver failed, before giving up
   // Episodes whose final flow is kept in RUN/snapshots/ for figures (empty: the first and last).
@@ -74,8 +85,10 @@ struct RlConfig {
   nlohmann::json toJson() const;
 };
 
-// Named configurations: paper (100 episodes of 10 actions, paperCoarse mesh), reduced (the
-// smallest mesh, fewer and shorter episodes: affordable on two cores), tiny (CI).
+// Named configurations: paper (100 episodes of 10 actions, paperCoarse mesh), paperSmall (the
+// same numbers on the small mesh: the campaign), reduced (the small mesh, fewer and shorter
+// episodes, 10x / 3x the paper's rates: the landed runs of before the learning-signal fix), tiny
+// (CI).
 RlConfig rlPreset(const std::string& name);
 // Fields of `j` override those of `base`; errors name `source`, the field and its range.
 RlConfig parseRlConfig(const nlohmann::json& j, const std::string& source, RlConfig base = {});

@@ -15,17 +15,20 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
   };
   auto options = std::make_shared<Options>();
   CLI::App* command = app.add_subcommand(
-      "rl", "Drag reduction by PPO (SPEC 6): pretrained / baseline / random agents, resumable");
+      "rl",
+      "Drag reduction by PPO: pretrained / baseline agents, random / stationary references, "
+      "resumable");
   command->add_option("--out", options->run.out, "Output folder (one sub-folder per run)");
-  command->add_option("--preset", options->run.preset, "reduced (default), paper, tiny (CI)");
+  command->add_option("--preset", options->run.preset, "reduced (default), paper (paperCoarse mesh), paperSmall (the paper's numbers on the small "
+                      "mesh: the campaign), tiny (CI)");
   command
       ->add_option("--config", options->run.configPath,
                    "JSON overriding the preset's fields (see --help-config)")
       ->check(CLI::ExistingFile);
   command
       ->add_option("--encoder", options->run.encoders,
-                   "pretrained, baseline and/or random (uniform random actions: the "
-                   "reference); default pretrained")
+                   "pretrained, baseline, random (uniform random actions) and/or stationary "
+                   "(held on the centreline): the last two are references; default pretrained")
       ->expected(1, -1);
   command->add_option("--weights", options->run.weights,
                       "Encoder weights of `driver pretrain` (RUN/encoder.json)");

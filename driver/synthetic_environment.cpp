@@ -26,8 +26,10 @@ double hashNoise(long index, int tap) {
 SyntheticEnvironment::SyntheticEnvironment(fs::path dir, int taps, double sampleInterval)
     : dir_(std::move(dir)), taps_(taps), interval_(sampleInterval) {}
 
-double SyntheticEnvironment::expectedDrag(double yTarget, double speed) {
-  return 0.35 + 0.5 * std::pow(std::abs(yTarget) - 0.6, 2) + 0.5 * std::pow(speed - 0.3, 2);
+double SyntheticEnvironment::expectedDrag(double yTarget, double speed, double phase) {
+  const double bestDistance = 0.65 + 0.25 * std::cos(phase);
+  return 0.35 + 0.5 * std::pow(std::abs(yTarget) - bestDistance, 2) +
+         0.5 * std::pow(speed - 0.35, 2);
 }
 
 Sample SyntheticEnvironment::sampleAt(long index, double y, double cd) const {
@@ -40,7 +42,7 @@ Sample SyntheticEnvironment::sampleAt(long index, double y, double cd) const {
   for (int i = 0; i < taps_; ++i) {
     const double theta = 2 * M_PI * i / taps_;
     s.p[size_t(i)] = 0.6 * std::cos(theta) + 0.3 * y * std::sin(theta) +
-                     0.2 * std::sin(2 * theta - 1.3 * s.time) + 0.02 * hashNoise(index, i);
+                     0.2 * std::sin(2 * theta - wakePhase(s.time)) + 0.02 * hashNoise(index, i);
   }
   return s;
 }
@@ -74,7 +76,7 @@ std::vector<Sample> SyntheticEnvironment::step(const AgentMove& move) {
   commands_->append(command);
   const double duration = command.tEnd - command.tStart;
   const double speed = std::abs(move.yTarget - agentY_) / duration;
-  const double base = expectedDrag(move.yTarget, speed);
+  const double base = expectedDrag(move.yTarget, speed, wakePhase(time_));
   std::vector<Sample> samples;
   for (long k = 1; k <= steps; ++k) {
     const double s = double(k) / double(steps);

@@ -96,6 +96,33 @@ std::vector<double> normalise(const std::vector<double>& x) {
   return out;
 }
 
+double explained_variance(const std::vector<double>& prediction, const std::vector<double>& target) {
+  if (prediction.size() != target.size() || target.empty()) return 0.0;
+  auto variance = [](const std::vector<double>& x) {
+    const double mean = std::accumulate(x.begin(), x.end(), 0.0) / double(x.size());
+    double v = 0;
+    for (double e : x) v += (e - mean) * (e - mean);
+    return v / double(x.size());
+  };
+  std::vector<double> residual(target.size());
+  for (size_t k = 0; k < target.size(); ++k) residual[k] = target[k] - prediction[k];
+  const double total = variance(target);
+  return total > 0 ? 1.0 - variance(residual) / total : 0.0;
+}
+
+double correlation(const std::vector<double>& x, const std::vector<double>& y) {
+  if (x.size() != y.size() || x.size() < 2) return 0.0;
+  const double n = double(x.size());
+  const double mx = std::accumulate(x.begin(), x.end(), 0.0) / n;
+  const double my = std::accumulate(y.begin(), y.end(), 0.0) / n;
+  double sxy = 0, sxx = 0, syy = 0;
+  for (size_t k = 0; k < x.size(); ++k) {
+    sxy += (x[k] - mx) * (y[k] - my), sxx += (x[k] - mx) * (x[k] - mx);
+    syy += (y[k] - my) * (y[k] - my);
+  }
+  return sxx > 0 && syy > 0 ? sxy / std::sqrt(sxx * syy) : 0.0;
+}
+
 // ---- Losses -------------------------------------------------------------------------------------
 
 SurrogateLoss clipped_surrogate(const std::vector<double>& new_logp,
@@ -209,8 +236,14 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
   UpdateStats stats;
   const int n = static_cast<int>(rollout.size());
   if (n == 0) return stats;
-  std::vector<double> advantages(rollout.size());
-  for (size_t k = 0; k < rollout.size(); ++k) advantages[k] = rollout[k].advantage;
+  std::vector<double> advantages(rollout.size()), values(rollout.size()), returns_all(rollout.size()),
+      steps(rollout.size());
+  for (size_t k = 0; k < rollout.size(); ++k) {
+    advantages[k] = rollout[k].advantage, values[k] = rollout[k].value;
+    returns_all[k] = rollout[k].ret, steps[k] = rollout[k].step;
+  }
+  stats.explained_variance = explained_variance(values, returns_all);
+  stats.advantage_step_correlation = correlation(advantages, steps);
   if (hp_.normalise_advantages && n > 1) advantages = normalise(advantages);
   const int minibatch = hp_.minibatch > 0 ? std::min(hp_.minibatch, n) : n;
   const double inf = std::numeric_limits<double>::infinity();
@@ -218,6 +251,8 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
 
   std::vector<int> order(rollout.size());
   for (int epoch = 0; epoch < hp_.epochs; ++epoch) {
+    double epoch_kl = 0;
+    int epoch_steps = 0;
     std::iota(order.begin(), order.end(), 0);
     for (int k = n - 1; k > 0; --k)  // Fisher-Yates with the module's own generator
       std::swap(order[size_t(k)], order[size_t(rng.below(uint64_t(k) + 1))]);
@@ -279,7 +314,10 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
       stats.approx_kl += surrogate.approx_kl;
       stats.clip_fraction += surrogate.clip_fraction;
       ++stats.gradient_steps;
+      epoch_kl += surrogate.approx_kl, ++epoch_steps;
     }
+    ++stats.epochs;
+    if (hp_.target_kl > 0 && epoch_steps > 0 && epoch_kl / epoch_steps > 1.5 * hp_.target_kl) break;
   }
   if (stats.gradient_steps > 0) {
     const double s = stats.gradient_steps;

@@ -41,6 +41,10 @@ struct PpoHyperParameters {
   double policy_lr = 1e-4;  // paper
   double value_lr = 1e-3;   // paper
   double max_grad_norm = 0.5;
+  // KL early stopping: an update ends after the epoch whose mean approx KL exceeds 1.5 x this
+  // (CleanRL's target_kl, checked per epoch); 0 = every epoch runs. Keeps the trust region when a
+  // small rollout would otherwise be fitted many times over.
+  double target_kl = 0.0;
   // true: the perception layers are fine-tuned by PPO (the paper's sensitivity maps change
   // during RL, so they were trained); false: frozen, only the Linear heads learn.
   bool train_perception = true;
@@ -97,6 +101,7 @@ double value_loss(const std::vector<double>& values, const std::vector<double>& 
 struct Transition {
   Mat<float> window;  // state: raw pressures (taps, w), oldest frame first
   Vec<float> action;  // in [-1, 1]^2, as executed
+  int step = 0;       // index of the action in its episode (diagnostics: advantage vs step)
   double log_prob = 0, value = 0, reward = 0;
   double advantage = 0, ret = 0;  // filled by finish_trajectory
 };
@@ -117,7 +122,17 @@ struct UpdateStats {
   double policy_loss = 0, value_loss = 0, approx_kl = 0, clip_fraction = 0;
   double policy_grad_norm = 0, value_grad_norm = 0;
   int gradient_steps = 0;
+  int epochs = 0;  // epochs run (fewer than hp.epochs when KL early stopping ended the update)
+  // Of the rollout as collected: 1 - Var(returns - values) / Var(returns) (1 = the value net
+  // predicts the returns, <= 0 = no better than their mean), and the Pearson correlation of the
+  // advantages with the step index (near +-1: the advantages rank steps, not actions).
+  double explained_variance = 0, advantage_step_correlation = 0;
 };
+
+// 1 - Var(target - prediction) / Var(target); 0 where the target has no variance.
+double explained_variance(const std::vector<double>& prediction, const std::vector<double>& target);
+// Pearson correlation of x and y; 0 where either has no variance.
+double correlation(const std::vector<double>& x, const std::vector<double>& y);
 
 class PpoAgent {
  public:

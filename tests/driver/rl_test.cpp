@@ -15,6 +15,7 @@
 #include "driver/process.hpp"
 #include "driver/synthetic_environment.hpp"
 #include "driver/training_common.hpp"
+#include "learning/ppo.h"
 #include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"
 
@@ -24,25 +25,34 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-TEST(RlAction, CrossesTheCentrelineAndRespectsBoundsAndTheMoveTimeFloor) {
-  const ActionBounds b;  // |a_pos| <= 1, a_vel in [0.2, 0.4], T >= 1
-  // From above the centreline to below it, whatever a_pos's sign.
-  AgentMove m = agentMove({0.8, 0.4}, 0.5, b);
+TEST(RlAction, CrossesTheCentrelineMonotoneInAposAndRespectsTheMoveTimeFloor) {
+  const ActionBounds b;  // posMax 1, a_vel in [0.2, 0.4], T >= 1
+  // |y'| = (a_pos + 1) / 2 on the side opposite y: -1 the centreline, +1 one diameter out.
+  AgentMove m = agentMove({0.6, 0.4}, 0.5, b);
   EXPECT_DOUBLE_EQ(m.yTarget, -0.8);
   EXPECT_DOUBLE_EQ(m.duration, 1.3 / 0.4);
-  m = agentMove({-0.8, 0.4}, 0.5, b);
-  EXPECT_DOUBLE_EQ(m.yTarget, -0.8);
-  // From below to above.
-  EXPECT_DOUBLE_EQ(agentMove({-0.3, 0.2}, -0.1, b).yTarget, 0.3);
-  // On the centreline a_pos keeps its sign.
-  EXPECT_DOUBLE_EQ(agentMove({-0.3, 0.2}, 0.0, b).yTarget, -0.3);
-  EXPECT_DOUBLE_EQ(agentMove({0.3, 0.2}, 0.0, b).yTarget, 0.3);
-  // A short move still takes minMoveTime.
-  EXPECT_DOUBLE_EQ(agentMove({0.05, 0.4}, 0.05, b).duration, 1.0);
-  // Out-of-range inputs are held to the bounds.
-  m = agentMove({1.7, 0.9}, -0.2, b);
-  EXPECT_DOUBLE_EQ(m.yTarget, 1.0);
-  EXPECT_DOUBLE_EQ(m.duration, 1.2 / 0.4);
+  EXPECT_DOUBLE_EQ(agentMove({-0.6, 0.4}, 0.5, b).yTarget, -0.2);
+  EXPECT_DOUBLE_EQ(agentMove({-0.4, 0.2}, -0.1, b).yTarget, 0.3);
+  // The sign of a_pos is never thrown away: a larger a_pos goes further out, on either side.
+  for (double y : {-0.7, 0.0, 0.4}) {
+    double previous = -1;
+    for (double x = -1; x <= 1.0001; x += 0.25) {
+      const double distance = std::abs(agentMove({x, 0.3}, y, b).yTarget);
+      EXPECT_GT(distance, previous) << "a_pos " << x << " from y " << y;
+      previous = distance;
+    }
+  }
+  // a_pos = -1 holds the centreline (for minMoveTime); from y = 0 the target is on the +y side.
+  m = agentMove({-1, 0.3}, 0.0, b);
+  EXPECT_DOUBLE_EQ(m.yTarget, 0.0);
+  EXPECT_DOUBLE_EQ(m.duration, 1.0);
+  EXPECT_DOUBLE_EQ(agentMove({0.0, 0.3}, 0.0, b).yTarget, 0.5);
+  // posMax scales the distance; out-of-range a_pos is held to [-1, 1].
+  ActionBounds half = b;
+  half.posMax = 0.5;
+  EXPECT_DOUBLE_EQ(agentMove({1.0, 0.3}, 0.2, half).yTarget, -0.5);
+  EXPECT_DOUBLE_EQ(agentMove({1.7, 0.4}, -0.2, b).yTarget, 1.0);
+  EXPECT_DOUBLE_EQ(agentMove({1.7, 0.4}, -0.2, b).duration, 1.2 / 0.4);
 
   // Policy units [-1, 1]^2 -> physical action.
   PhysicalAction a = physicalAction(-1, -1, b);
@@ -92,9 +102,13 @@ TEST(SyntheticEnvironment, SamplesFollowTheMoveAndStatesRestore) {
   const std::vector<Sample> c = again.step({-0.6, 4.0});
   ASSERT_EQ(c.size(), b.size());
   for (size_t k = 0; k < b.size(); ++k) EXPECT_EQ(c[k].p, b[k].p);
-  EXPECT_NEAR(b.front().agentCd,
-              SyntheticEnvironment::expectedDrag(-0.6, 0.3) + 0.02 * std::sin(2 * b.front().time),
-              1e-12);
+  // The landscape written out here, not taken from the class: the move from 0.6 to -0.6 over 4
+  // units (speed 0.3) starts at t = 2, wake phase 2.6, where the best distance is
+  // 0.65 + 0.25 cos(2.6).
+  const double best = 0.65 + 0.25 * std::cos(2.6);
+  const double expected = 0.35 + 0.5 * (0.6 - best) * (0.6 - best) + 0.5 * 0.05 * 0.05;
+  EXPECT_NEAR(b.front().agentCd, expected + 0.02 * std::sin(2 * b.front().time), 1e-12);
+  EXPECT_NEAR(b.back().agentCd, expected + 0.02 * std::sin(2 * b.back().time), 1e-12);
 }
 
 std::string writeConfig(const std::string& dir, const json& j) {
@@ -109,17 +123,86 @@ std::vector<double> meanCdOf(const std::string& logFile) {
   return out;
 }
 
-// The landscape's best policy crosses to |y| = 0.6 at speed 0.3 (Cd 0.35); uniformly random
-// actions average about 0.39. PPO must get most of the way within 60 episodes (300 actions).
-TEST(RlSynthetic, PpoLowersTheDragTowardsTheKnownOptimum) {
+// The synthetic wake, written out from its definition (synthetic_environment.hpp): a move to
+// distance d at speed v starting at wake phase phi costs 0.35 + 0.5 (d - 0.65 - 0.25 cos phi)^2
+// + 0.5 (v - 0.35)^2. Over uniformly spread phases the best state-blind policy (d = 0.65,
+// v = 0.35) averages 0.35 + 0.5 x 0.25^2 / 2 = 0.365625; the state-aware optimum is 0.35.
+constexpr double kStateAwareOptimum = 0.35;
+constexpr double kStateBlindOptimum = 0.35 + 0.5 * 0.25 * 0.25 / 2;
+
+double meanOver(const std::vector<double>& v, size_t first, size_t count) {
+  double s = 0;
+  for (size_t k = first; k < first + count; ++k) s += v[k];
+  return s / double(count);
+}
+
+// PPO at the paper's budget and rates (100 episodes x 10 actions, policy lr 1e-4, value lr 1e-3,
+// gamma 0.99, lambda 0.95, clip 0.2; a 1-unit window for speed), 5 seeds, against a control
+// whose policy never updates (policyLr 0: the same draws and value fits, so a falling curve can
+// only come from the std schedule). Endpoint: the mean Cd of episodes 81-100.
+TEST(RlSynthetic, PpoBeatsTheBestStateBlindPolicyAndTheNoUpdateControl) {
   TempFolder dir;
-  const std::string config = writeConfig(dir.path(), {{"policyLr", 1e-3},
-                                                      {"valueLr", 3e-3},
-                                                      {"episodes", 60},
-                                                      {"stdEpisodes", 60},
-                                                      {"stdEnd", 0.1},
-                                                      {"window", 10},
-                                                      {"developTime", 2}});
+  const json paper = {{"episodes", 100}, {"actionsPerEpisode", 10}, {"stdEpisodes", 100},
+                      {"window", 10},    {"developTime", 2},        {"policyLr", 1e-4},
+                      {"valueLr", 1e-3}, {"minibatch", 10}};
+  json control = paper;
+  control["policyLr"] = 0.0;
+  std::ostringstream progress;
+  RlOptions learner = syntheticRlOptions(dir.path() + "/ppo", writeConfig(dir.path(), paper));
+  learner.repeats = 5;
+  learner.progress = &progress;
+  const RlResult learned = runRl(learner);
+  fs::create_directories(dir.path() + "/control");
+  RlOptions still = syntheticRlOptions(dir.path() + "/control/out",
+                                       writeConfig(dir.path() + "/control", control));
+  still.repeats = 5;
+  still.progress = &progress;
+  const RlResult unchanged = runRl(still);
+  ASSERT_EQ(learned.runs.size(), 5u);
+  ASSERT_EQ(unchanged.runs.size(), 5u);
+
+  int beatBlind = 0, beatControl = 0;
+  std::ostringstream table;
+  for (size_t k = 0; k < 5; ++k) {
+    ASSERT_EQ(learned.runs[k].meanCd.size(), 100u);
+    const double endpoint = meanOver(learned.runs[k].meanCd, 80, 20);
+    const double reference = meanOver(unchanged.runs[k].meanCd, 80, 20);
+    table << "seed " << k << ": PPO " << endpoint << ", no-update control " << reference << "\n";
+    beatBlind += endpoint < kStateBlindOptimum;
+    beatControl += endpoint < reference - 0.005;
+    // The control cannot get below the state-blind optimum: it has no way to read the wake.
+    EXPECT_GT(reference, kStateBlindOptimum) << table.str();
+  }
+  EXPECT_GE(beatBlind, 4) << table.str() << progress.str();
+  EXPECT_GE(beatControl, 4) << table.str();
+
+  // The learned actions follow the wake: over episodes 81-100 the distance chosen correlates
+  // with the phase's best distance, 0.65 + 0.25 cos(1.3 t_start).
+  const std::vector<json> log = readJsonLines(dir.path() + "/ppo/baseline-seed0/log.jsonl");
+  std::vector<double> chosen, best;
+  for (size_t e = 80; e < log.size(); ++e)
+    for (const json& a : log[e].at("actions")) {
+      chosen.push_back(std::abs(a.at("y_target").get<double>()));
+      best.push_back(0.65 + 0.25 * std::cos(1.3 * a.at("t_start").get<double>()));
+    }
+  EXPECT_GT(learning::correlation(chosen, best), 0.5) << table.str();
+  // And the position mean left zero (distance 0.5), where the old sign-folding mapping had no
+  // gradient, towards the landscape's 0.65 on average.
+  double meanDistance = 0;
+  for (double d : chosen) meanDistance += d / double(chosen.size());
+  EXPECT_GT(meanDistance, 0.6) << table.str();
+  // Every update logs the diagnostics of its learning signal.
+  for (const char* key : {"approx_kl", "clip_fraction", "explained_variance",
+                          "advantage_step_correlation", "epochs", "reward_baseline"})
+    EXPECT_TRUE(log.back().contains(key)) << key;
+}
+
+// tools/rl_table.py reads the same numbers from the logs that the driver writes: the last fifth
+// of a run's episodes and the random reference over all its episodes.
+TEST(RlSynthetic, RlTableReadsTheDriversLogs) {
+  TempFolder dir;
+  const std::string config = writeConfig(
+      dir.path(), {{"episodes", 10}, {"stdEpisodes", 10}, {"window", 10}, {"developTime", 2}});
   RlOptions o = syntheticRlOptions(dir.path() + "/out", config);
   o.encoders = {"baseline", "random"};
   std::ostringstream progress;
@@ -128,38 +211,24 @@ TEST(RlSynthetic, PpoLowersTheDragTowardsTheKnownOptimum) {
   ASSERT_EQ(result.runs.size(), 2u);
   const std::vector<double>& learned = result.runs[0].meanCd;
   const std::vector<double>& random = result.runs[1].meanCd;
-  ASSERT_EQ(learned.size(), 60u);
-  auto mean = [](const std::vector<double>& v, size_t first, size_t count) {
-    double s = 0;
-    for (size_t k = first; k < first + count; ++k) s += v[k];
-    return s / double(count);
-  };
-  const double first = mean(learned, 0, 10), last = mean(learned, 50, 10);
-  const double reference = mean(random, 0, 60);
-  EXPECT_LT(last, first - 0.015) << progress.str();
-  EXPECT_LT(last, reference - 0.01) << "random " << reference << " learned " << last;
-  EXPECT_LT(last, 0.38);
-  // The summary has both encoders.
   EXPECT_TRUE(result.summary.at("encoders").contains("baseline"));
   EXPECT_TRUE(result.summary.at("encoders").contains("random"));
-
-  // tools/rl_table.py reads the same numbers from the logs: the last fifth (12 episodes) and the
-  // random reference over all its episodes.
   const std::string tableJson = dir.file("table.json");
   const std::optional<std::string> table = captureOutput(
       {PERCEPTFOAM_TEST_PYTHON, std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/rl_table.py",
        dir.path() + "/out", "--json", tableJson},
       60);
   ASSERT_TRUE(table.has_value()) << "tools/rl_table.py failed";
-  EXPECT_NE(table->find("| baseline-seed0 | 60 |"), std::string::npos) << *table;
+  EXPECT_NE(table->find("| baseline-seed0 | 10 |"), std::string::npos) << *table;
   const json t = readJsonFile(tableJson);
-  EXPECT_EQ(t.at("tail"), 12);
+  EXPECT_EQ(t.at("tail"), 2);
   EXPECT_NEAR(t.at("encoders").at("baseline").at("last").at("mean").get<double>(),
-              mean(learned, 48, 12), 1e-12);
-  EXPECT_NEAR(t.at("encoders").at("random").at("all").at("mean").get<double>(), reference, 1e-12);
+              meanOver(learned, 8, 2), 1e-12);
+  EXPECT_NEAR(t.at("encoders").at("random").at("all").at("mean").get<double>(),
+              meanOver(random, 0, 10), 1e-12);
   int moves = 0;
   for (const json& bin : t.at("moves_by_abs_y_target")) moves += bin.at("moves").get<int>();
-  EXPECT_EQ(moves, 2 * 60 * 5);  // two runs, 60 episodes of 5 actions
+  EXPECT_EQ(moves, 2 * 10 * 5);  // two runs, 10 episodes of the reduced preset's 5 actions
 }
 
 // A run stopped after episode 2 (as if killed) and resumed has the same learning curve, losses

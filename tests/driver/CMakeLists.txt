@@ -36,4 +36,5 @@ target_link_libraries(driver_rl_tests PRIVATE driver_rl GTest::gtest_main)
 target_compile_definitions(driver_rl_tests PRIVATE PERCEPTFOAM_TEST_PYTHON="/usr/bin/python3"
   PERCEPTFOAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 perceptfoam_warnings(driver_rl_tests)
-gtest_discover_tests(driver_rl_tests PROPERTIES LABELS driver TIMEOUT 600)
+# TIMEOUT: the PPO test trains 10 runs of the paper's 1,000 transitions (~8 min on one core).
+gtest_discover_tests(driver_rl_tests PROPERTIES LABELS driver TIMEOUT 1500 COST 400)

@@ -3,8 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
+#include <map>
 
 #include "driver/dataset.hpp"
 #include "driver/manifest.hpp"
@@ -85,11 +85,20 @@ TEST(Validation, ShortSingleAndOscillatingCylinderRunsGiveATable) {
             std::string::npos)
       << readme;
 
-  // Running the same command again resumes: nothing is re-simulated, the numbers are the same.
+  // Running the same command again resumes: nothing is re-simulated (no log of either case
+  // grows, no time folder appears), the numbers are the same.
+  auto logSizes = [&] {
+    std::map<std::string, std::uintmax_t> sizes;
+    for (const char* name : {"cylinder100", "oscillating"})
+      for (const fs::directory_entry& entry : fs::directory_iterator(options.outDir / name))
+        if (entry.path().filename().string().rfind("log.", 0) == 0 || entry.is_directory())
+          sizes[entry.path().string()] = entry.is_directory() ? 0 : entry.file_size();
+    return sizes;
+  };
   options.plots = false;
-  const auto start = std::chrono::steady_clock::now();
+  const auto before = logSizes();
   const ValidationReport again = runValidation(options);
-  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 30);
+  EXPECT_EQ(logSizes(), before) << "the second run simulated again";
   EXPECT_DOUBLE_EQ(again.cases[0].stats.cdMean, fixed.stats.cdMean);
 
   // A shorter duration in the same folder is refused instead of mixing runs.

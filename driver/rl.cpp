@@ -168,11 +168,9 @@ RlConfig rlPreset(const std::string& name) {
     c.stdEpisodes = 30;
     c.developTime = 60;
     c.minibatch = 5;
-    // 150 transitions instead of the paper's 1,000: at the paper's rates (1e-4, 1e-3) the policy
-    // barely moves before the std has shrunk (the synthetic landscape then ends worse than
-    // random); ten and three times higher rates learn it within the 30 episodes.
-    c.policyLr = 1e-3;
-    c.valueLr = 3e-3;
+    // The paper's rates (the defaults). Until the learning-signal fix this preset used 10x and 3x
+    // them; with centred rewards on the synthetic wake (5 seeds, last 6 of 30 episodes) the
+    // paper's rates end at 0.3705 on average and the higher ones at 0.3742 (docs/rl.md).
   } else if (name == "tiny") {
     // CI: every action is a 1-unit move (|dy| <= 0.4 at >= 0.4 per unit).
     c.episodes = 2;

@@ -13,6 +13,9 @@
 #                                   data/partial/NAME/<case>.tar.xz
 # Campaigns (NAME):
 #   datasets-paper   driver dataset --preset paper (train 5,000 units, tests 4 x 500), 2 jobs
+#   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the horizon-10
+#                    encoder) and baseline, 5 seeds each, one process per core; then the random
+#                    (3 seeds) and stationary references over the same developed flow
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -23,10 +26,16 @@ bin="$runs/bin"                 # the frozen driver and plugin this campaign run
 partial="$root/data/partial/$name"
 
 command_of() {
+  local weights rl
   case "$1" in
     datasets-paper)
       echo "$bin/driver dataset --preset paper --out $runs/datasets --jobs 2" ;;
-    *) echo "campaign: unknown campaign '$1' (known: datasets-paper)" >&2; exit 2 ;;
+    rl-paperSmall)
+      weights=${WEIGHTS:-$root/data/pretrained/reduced-h10/encoder.json}
+      rl="$bin/driver rl --preset paperSmall --out $runs/out --weights $weights --resume --no-plot"
+      # Both learners side by side (one solver each); the references after them, on both cores.
+      echo "sh -c '$rl --encoder pretrained --repeats 5 & $rl --encoder baseline --repeats 5 & wait; $rl --encoder random --repeats 3 & $rl --encoder stationary --repeats 1 & wait'" ;;
+    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, rl-paperSmall)" >&2; exit 2 ;;
   esac
 }
 cases_of() { find "$runs" -mindepth 2 -maxdepth 3 -name perceptfoam.json -printf '%h\n' 2>/dev/null | sort; }
@@ -54,7 +63,7 @@ case "$action" in
       echo "campaign: froze the binaries of $(cat "$bin/REVISION") into $bin"
     fi
     echo "$(date -u +%FT%TZ) start: $cmd" >> "$runs/history.log"
-    PERCEPTFOAM_LIB_DIR="$bin/lib" nohup $cmd >> "$runs/log" 2>&1 &
+    PERCEPTFOAM_LIB_DIR="$bin/lib" nohup bash -c "$cmd" >> "$runs/log" 2>&1 &
     echo $! > "$runs/pid"
     echo "campaign: $name started (pid $!, log $runs/log)"
     ;;

@@ -6,7 +6,9 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <numeric>
+#include <sstream>
 #include <thread>
 
 #include "driver/command_file.hpp"
@@ -111,6 +113,88 @@ TEST(TwoCylinderRun, SamplesEveryTenthAndFollowsCommandedMoves) {
 
   EXPECT_TRUE(fs::exists(result.dataFile));
   EXPECT_TRUE(fs::exists(result.dataFile.string() + ".manifest.json"));
+}
+
+// OpenFOAM's own forces function object for a patch: per time, the total, pressure and viscous
+// force (per unit span; the mesh is one cell thick), as (x, y) pairs.
+struct PatchForces {
+  double total[2], pressure[2], viscous[2];
+};
+void addForces(const fs::path& caseDir, const std::string& patch, const std::string& cofR) {
+  const fs::path controlDict = caseDir / "system" / "controlDict";
+  std::string text = readAll(controlDict);
+  const std::string entry = "functions\n{\n    forces_" + patch +
+                            "\n    {\n        type forces; libs (\"libforces.so\"); patches (" +
+                            patch + "); rho rhoInf; rhoInf 1; CofR " + cofR +
+                            ";\n        writeControl timeStep; writeInterval 1;\n    }\n";
+  text.replace(text.find("functions\n{\n"), 12, entry);
+  std::ofstream(controlDict) << text;
+}
+std::map<long long, PatchForces> forcesAtSamples(const fs::path& caseDir,
+                                                 const std::string& patch) {
+  std::ifstream in(caseDir / "postProcessing" / ("forces_" + patch) / "0" / "force.dat");
+  std::map<long long, PatchForces> byIndex;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    for (char& c : line)
+      if (c == '(' || c == ')') c = ' ';
+    std::istringstream fields(line);
+    double t, z;
+    PatchForces f{};
+    fields >> t >> f.total[0] >> f.total[1] >> z >> f.pressure[0] >> f.pressure[1] >> z >>
+        f.viscous[0] >> f.viscous[1];
+    const double k = t / 0.1;
+    if (std::abs(k - std::round(k)) < 1e-6) byIndex[std::llround(k)] = f;
+  }
+  return byIndex;
+}
+
+// The taps against OpenFOAM's own pressure force on an asymmetric case (the agent displaced to
+// y = 0.4, then moving to -0.3): tap i sits at theta_i = 2 pi i / 200 counter-clockwise from the
+// upstream stagnation point, at (-cos theta_i, -sin theta_i) D/2 from the centre, so the
+// pressure force per unit span is sum_i p_i (cos theta_i, sin theta_i) (D/2) (2 pi / 200). A
+// clockwise numbering would flip the lift, a wrong angle origin or normalisation would show in
+// both components. Measured: within 0.05% of the forces function object's pressure part (the
+// taps interpolate between the 64 wall faces); bound 0.3%. The samples' Cd and Cl are the total
+// force, whose viscous part (measured 14-22% of the drag over t = 2-3) a missing wall-shear term
+// would remove: bound 5-45%.
+TEST(TwoCylinderRun, TapPressuresIntegrateToOpenFoamsPressureForce) {
+  const CaseConfig config = configFrom(R"({
+    "endTime": 3, "writeInterval": 3,
+    "agent": { "y0": 0.4, "commands": [[1.5, 2.5, -0.3]] } })");
+  const fs::path caseDir = writeTestCase(config);
+  addForces(caseDir, "agent", "(6 0 0)");
+  simulateCase(caseDir, {});
+  const MergedSamples merged = samplesOf(caseDir);
+  ASSERT_EQ(merged.samples.size(), 30u);
+  const auto forces = forcesAtSamples(caseDir, "agent");
+  const double pi = std::acos(-1.0), dA = 0.5 * 2 * pi / 200;
+  double liftChecked = 0;
+  for (const Sample& s : merged.samples) {
+    const long long k = std::llround(s.time / 0.1);
+    ASSERT_TRUE(forces.count(k)) << "no forces at t = " << s.time;
+    const PatchForces& f = forces.at(k);
+    double fx = 0, fy = 0;
+    for (int i = 0; i < 200; ++i) {
+      const double theta = 2 * pi * i / 200;
+      fx += s.p[size_t(i)] * std::cos(theta) * dA;
+      fy += s.p[size_t(i)] * std::sin(theta) * dA;
+    }
+    const double scale = std::hypot(f.pressure[0], f.pressure[1]);
+    EXPECT_NEAR(fx, f.pressure[0], 3e-3 * scale) << "t = " << s.time;
+    EXPECT_NEAR(fy, f.pressure[1], 3e-3 * scale) << "t = " << s.time;
+    liftChecked = std::max(liftChecked, std::abs(f.pressure[1]));
+    // The samples' coefficients are the total force over (1/2) U^2 D.
+    EXPECT_NEAR(s.agentCd, 2 * f.total[0], 1e-6 * std::max(1.0, std::abs(s.agentCd)));
+    EXPECT_NEAR(s.agentCl, 2 * f.total[1], 1e-6 * std::max(1.0, std::abs(s.agentCl)));
+    if (s.time > 2 - 1e-9) {
+      const double share = f.viscous[0] / f.total[0];
+      EXPECT_GT(share, 0.05) << "viscous share of the drag at t = " << s.time;
+      EXPECT_LT(share, 0.45) << "viscous share of the drag at t = " << s.time;
+    }
+  }
+  EXPECT_GT(liftChecked, 0.1) << "the case has no lift to tell the tap direction by";
 }
 
 // A run killed mid-way and started again continues from the last written time: the merged

@@ -381,6 +381,7 @@ struct EpisodeRecord {
   std::vector<json> actions;
   std::vector<double> rewards;
   double meanCd = 0;
+  double meanCdPressure = 0;  // the pressure part, integrated from the taps
   std::vector<double> time, agentY, agentCd;
   int retries = 0;
   double bootstrapValue = 0;  // value of the state after the last action (GAE's V_T)
@@ -634,7 +635,7 @@ class RlRun {
     Stopwatch wall;
     FluidEnvironment& env = *envs_[size_t(envIndex)];
     r.episode = episode, r.env = envIndex, r.std = std, r.tStart = env.time();
-    double cdSum = 0;
+    double cdSum = 0, cdPressureSum = 0;
     long cdCount = 0;
     for (int a = 0; a < c_.actionsPerEpisode; ++a) {
       Stopwatch learner;
@@ -659,14 +660,15 @@ class RlRun {
       const double y0 = env.agentY(), t0 = env.time();
       const std::vector<Sample> samples = env.step(move);
       if (samples.empty()) throw SolverError("rl: the solver returned no samples for a move");
-      double moveCd = 0;
+      double moveCd = 0, moveCdPressure = 0;
       for (const Sample& sample : samples) {
         s.frames.push(sample.p);
         moveCd += sample.agentCd;
+        moveCdPressure += pressureCoefficientsFromTaps(sample.p).cd;
         r.time.push_back(sample.time), r.agentY.push_back(sample.agentY);
         r.agentCd.push_back(sample.agentCd);
       }
-      cdSum += moveCd, cdCount += long(samples.size());
+      cdSum += moveCd, cdPressureSum += moveCdPressure, cdCount += long(samples.size());
       t.reward = -moveCd / double(samples.size());
       r.rewards.push_back(t.reward);
       r.actions.push_back({{"a_pos", action.aPos},
@@ -674,13 +676,15 @@ class RlRun {
                            {"y_from", y0},
                            {"y_target", move.yTarget},
                            {"t_start", t0},
-                           {"t_end", env.time()}});
+                           {"t_end", env.time()},
+                           {"cd_pressure", moveCdPressure / double(samples.size())}});
       t.step = a;
       trajectory.push_back(std::move(t));
     }
     s.time = env.time(), s.agentY = env.agentY();
     r.tEnd = s.time;
     r.meanCd = cdSum / double(std::max(1L, cdCount));
+    r.meanCdPressure = cdPressureSum / double(std::max(1L, cdCount));
     if (learns()) {
       Stopwatch learner;
       r.bootstrapValue = agent_->value(s.frames.matrix());
@@ -713,6 +717,7 @@ class RlRun {
                  {"actions", r.actions},
                  {"rewards", r.rewards},
                  {"mean_cd", r.meanCd},
+                 {"mean_cd_pressure", r.meanCdPressure},
                  {"t_start", r.tStart},
                  {"t_end", r.tEnd},
                  {"wall_s", r.wallSeconds},

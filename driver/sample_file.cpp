@@ -172,6 +172,20 @@ void requireSameHeader(const SampleHeader& expected, const std::string& firstFil
 
 }  // namespace
 
+PressureCoefficients pressureCoefficientsFromTaps(const std::vector<double>& p) {
+  PressureCoefficients out;
+  const double n = double(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const double theta = 2 * M_PI * double(i) / n;
+    out.cd += p[i] * std::cos(theta);
+    out.cl += p[i] * std::sin(theta);
+  }
+  // (D/2) (2 pi / n) / ((1/2) U^2 D) = 2 pi / n.
+  const double weight = n > 0 ? 2 * M_PI / n : 0.0;
+  out.cd *= weight, out.cl *= weight;
+  return out;
+}
+
 long long sampleIndex(double time, double interval) { return std::llround(time / interval); }
 
 SampleFile parseSampleFile(const std::string& path) {

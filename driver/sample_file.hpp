@@ -50,6 +50,18 @@ struct SampleFile {
   std::vector<Sample> samples;  // in file order
 };
 
+// The pressure part of the agent's force coefficients, integrated from its taps: tap i at
+// theta_i = 2 pi i / n counter-clockwise from the upstream stagnation point lies at
+// (-cos theta_i, -sin theta_i) D/2 from the centre, so per unit span
+//   (Cd_p, Cl_p) = sum_i p_i (cos theta_i, sin theta_i) (D/2) (2 pi / n) / ((1/2) U^2 D)
+// with U = D = 1. Within 0.05% of OpenFOAM's own pressure force on the small mesh
+// (tests/solver/solver_test.cpp, TapPressuresIntegrateToOpenFoamsPressureForce); the samples'
+// agentCd / agentCl are the total, wall shear included.
+struct PressureCoefficients {
+  double cd = 0, cl = 0;
+};
+PressureCoefficients pressureCoefficientsFromTaps(const std::vector<double>& p);
+
 // round(time / interval): the key samples are merged and checked by.
 long long sampleIndex(double time, double interval);
 

@@ -244,3 +244,26 @@ TEST(SampleTail, ReplacedFileIsReadAgainWithoutRepeats) {
 
 }  // namespace
 }  // namespace perceptfoam
+
+namespace perceptfoam {
+namespace {
+
+// p_i = a cos(theta_i) + b sin(theta_i) + c on a circle of diameter 1: the force per unit span is
+// pi (a, b) / 2, over 1/2 U^2 D the coefficients (pi a, pi b); a constant adds nothing.
+TEST(PressureCoefficients, TapIntegralOfAFirstHarmonicIsPiTimesItsAmplitudes) {
+  const double pi = std::acos(-1.0);
+  for (int n : {8, 200}) {
+    std::vector<double> p(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) {
+      const double theta = 2 * pi * i / n;
+      p[std::size_t(i)] = 0.7 * std::cos(theta) - 0.3 * std::sin(theta) + 2.5 +
+                          0.4 * std::cos(2 * theta);  // a second harmonic adds nothing either
+    }
+    const PressureCoefficients c = pressureCoefficientsFromTaps(p);
+    EXPECT_NEAR(c.cd, pi * 0.7, 1e-12) << n << " taps";
+    EXPECT_NEAR(c.cl, -pi * 0.3, 1e-12) << n << " taps";
+  }
+}
+
+}  // namespace
+}  // namespace perceptfoam

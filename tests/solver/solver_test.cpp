@@ -182,6 +182,10 @@ TEST(TwoCylinderRun, TapPressuresIntegrateToOpenFoamsPressureForce) {
       fy += s.p[size_t(i)] * std::sin(theta) * dA;
     }
     const double scale = std::hypot(f.pressure[0], f.pressure[1]);
+    // The driver's own integral (RL logs it as the pressure drag) is the same over 1/2 U^2 D.
+    const PressureCoefficients fromTaps = pressureCoefficientsFromTaps(s.p);
+    EXPECT_NEAR(fromTaps.cd, 2 * fx, 1e-9);
+    EXPECT_NEAR(fromTaps.cl, 2 * fy, 1e-9);
     EXPECT_NEAR(fx, f.pressure[0], 3e-3 * scale) << "t = " << s.time;
     EXPECT_NEAR(fy, f.pressure[1], 3e-3 * scale) << "t = " << s.time;
     liftChecked = std::max(liftChecked, std::abs(f.pressure[1]));

@@ -8,6 +8,10 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME openfoam_source.apt_deb_src
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/openfoam_source/apt_deb_src_test.sh)
   set_tests_properties(openfoam_source.apt_deb_src PROPERTIES LABELS driver)
+  # tools/rl_campaign.py (endpoints, exact permutation tests) on fabricated logs with known answers.
+  add_test(NAME tools.rl_campaign
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_campaign_test.py)
+  set_tests_properties(tools.rl_campaign PROPERTIES LABELS driver)
   if(PERCEPTFOAM_BUILD_OPENFOAM_PLUGIN)
     add_subdirectory(solver)
     add_subdirectory(slurm)

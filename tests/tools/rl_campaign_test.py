@@ -1,0 +1,58 @@
+#!/usr/bin/python3
+"""tools/rl_campaign.py on fabricated logs whose answers are known by hand: the time-weighted
+endpoint, the exact permutation p of 5 against 5 fully separated runs (2 of the 252 splits are
+as extreme, so p = 2/252), the sign-flip p against a reference (2 of 2^5 flips) and a run too
+short for the endpoint window."""
+import json
+import os
+import sys
+import tempfile
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tools"))
+import rl_campaign  # noqa: E402
+
+
+def write_run(out, encoder, seed, cds, durations):
+    folder = os.path.join(out, f"{encoder}-seed{seed}")
+    os.makedirs(folder)
+    t = 150.0
+    with open(os.path.join(folder, "log.jsonl"), "w") as f:
+        for k, (cd, duration) in enumerate(zip(cds, durations), start=1):
+            line = {"episode": k, "encoder": encoder, "seed": seed, "mean_cd": cd,
+                    "t_start": t, "t_end": t + duration, "actions": [{}, {}]}
+            t += duration
+            f.write(json.dumps(line) + "\n")
+
+
+def check(condition, message):
+    if not condition:
+        print("FAILED:", message)
+        sys.exit(1)
+
+
+with tempfile.TemporaryDirectory() as out:
+    # Episodes 1-2 outside the window, 3-4 inside: endpoint = (c3 d3 + c4 d4) / (d3 + d4).
+    for seed in range(5):
+        write_run(out, "pretrained", seed, [0.9, 0.9, 0.40 + 0.01 * seed, 0.50 + 0.01 * seed],
+                  [10, 10, 10, 30])
+        write_run(out, "baseline", seed, [0.9, 0.9, 0.60 + 0.01 * seed, 0.70 + 0.01 * seed],
+                  [10, 10, 10, 30])
+    write_run(out, "stationary", 0, [0.6, 0.6, 0.6, 0.6], [10, 10, 10, 10])
+    write_run(out, "random", 0, [1.0, 1.0, 0.95, 0.97], [20, 20, 20, 20])
+    write_run(out, "random", 1, [1.0, 1.0], [20, 20])  # stopped early: no endpoint
+    summary, _ = rl_campaign.campaign(out, 3, 4)
+
+    pretrained0 = [r for r in summary["runs"] if r["encoder"] == "pretrained" and r["seed"] == 0]
+    check(abs(pretrained0[0]["endpoint_cd"] - (0.40 * 10 + 0.50 * 30) / 40) < 1e-12,
+          f"time-weighted endpoint {pretrained0[0]['endpoint_cd']}")
+    short = [r for r in summary["runs"] if r["encoder"] == "random" and r["seed"] == 1]
+    check(short[0]["endpoint_cd"] is None, "a run without the window has no endpoint")
+    check(abs(summary["references"]["stationary_cd"] - 0.6) < 1e-12, "stationary reference")
+    check(abs(summary["references"]["random_cd"] - 0.96) < 1e-12, "random reference (one run)")
+    p = summary["tests"]["pretrained_vs_baseline"]["p"]
+    check(abs(p - 2 / 252) < 1e-12, f"exact permutation p {p}, expected 2/252")
+    # Every pretrained endpoint lies below 0.6: 2 of the 32 sign patterns are as extreme.
+    p = summary["tests"]["pretrained_vs_stationary"]["p"]
+    check(abs(p - 2 / 32) < 1e-12, f"sign-flip p {p}, expected 2/32")
+    check(summary["arms"]["baseline"]["n"] == 5, "five baseline runs")
+    print("rl_campaign: all checks passed")

@@ -271,27 +271,11 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
 
       // Policy: clipped surrogate on the log-probability of the executed actions.
       policy_adam_->zero_grad();
-      const Mat<float> h =
-          hp_.train_perception ? policy_->hidden(batch) : policy_->hidden_infer(batch);
-      const Mat<float> mean = policy_->head(kPolicyHead, h).array().tanh().matrix();
-      std::vector<double> new_logp(static_cast<size_t>(B));
-      std::vector<Vec<float>> d_mean(static_cast<size_t>(B));
-      for (int b = 0; b < B; ++b) {
-        const Transition& t = rollout[size_t(order[size_t(first + b)])];
-        new_logp[size_t(b)] =
-            ClippedNormal::log_prob(mean.col(b), std, t.action, &d_mean[size_t(b)]);
-      }
-      const SurrogateLoss surrogate = clipped_surrogate(new_logp, old_logp, adv, hp_.clip);
-      Mat<float> d_mean_batch(mean.rows(), B);
-      for (int b = 0; b < B; ++b)
-        d_mean_batch.col(b) = d_mean[size_t(b)] * static_cast<float>(surrogate.d_logp[size_t(b)]);
-      // Through the tanh that keeps the mean inside the action range.
-      const Mat<float> d_head = (d_mean_batch.array() * (1.0f - mean.array().square())).matrix();
-      const Mat<float> dh = policy_->head_backward(kPolicyHead, d_head);
-      if (hp_.train_perception) policy_->hidden_backward(dh);
+      std::vector<const Transition*> members;
+      for (int b = 0; b < B; ++b) members.push_back(&rollout[size_t(order[size_t(first + b)])]);
+      const SurrogateLoss surrogate = policy_loss(members, adv, std, /*backward=*/true);
       stats.policy_grad_norm += clip_grad_norm(policy_adam_->parameters(), max_norm);
       policy_adam_->step();
-      policy_->clear_cache();
 
       // Value: regression on the GAE returns.
       value_adam_->zero_grad();
@@ -325,6 +309,37 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
     stats.clip_fraction /= s, stats.policy_grad_norm /= s, stats.value_grad_norm /= s;
   }
   return stats;
+}
+
+SurrogateLoss PpoAgent::policy_loss(const std::vector<const Transition*>& batch,
+                                    const std::vector<double>& advantages, double std,
+                                    bool backward) {
+  std::vector<Mat<float>> windows;
+  std::vector<double> old_logp;
+  for (const Transition* t : batch) windows.push_back(t->window), old_logp.push_back(t->log_prob);
+  const WindowBatch<float> input = stack_windows(windows);
+  const int B = input.batch;
+  const bool through_perception = backward && hp_.train_perception;
+  const Mat<float> h = through_perception ? policy_->hidden(input) : policy_->hidden_infer(input);
+  const Mat<float> mean = backward ? policy_->head(kPolicyHead, h).array().tanh().matrix()
+                                   : policy_->head_infer(kPolicyHead, h).array().tanh().matrix();
+  std::vector<double> new_logp(static_cast<size_t>(B));
+  std::vector<Vec<float>> d_mean(static_cast<size_t>(B));
+  for (int b = 0; b < B; ++b)
+    new_logp[size_t(b)] =
+        ClippedNormal::log_prob(mean.col(b), std, batch[size_t(b)]->action, &d_mean[size_t(b)]);
+  const SurrogateLoss surrogate = clipped_surrogate(new_logp, old_logp, advantages, hp_.clip);
+  if (backward) {
+    Mat<float> d_mean_batch(mean.rows(), B);
+    for (int b = 0; b < B; ++b)
+      d_mean_batch.col(b) = d_mean[size_t(b)] * static_cast<float>(surrogate.d_logp[size_t(b)]);
+    // Through the tanh that keeps the mean inside the action range.
+    const Mat<float> d_head = (d_mean_batch.array() * (1.0f - mean.array().square())).matrix();
+    const Mat<float> dh = policy_->head_backward(kPolicyHead, d_head);
+    if (hp_.train_perception) policy_->hidden_backward(dh);
+    policy_->clear_cache();
+  }
+  return surrogate;
 }
 
 nlohmann::json PpoAgent::state_to_json() {

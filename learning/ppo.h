@@ -156,6 +156,15 @@ class PpoAgent {
   // order drawn from rng.
   UpdateStats update(const std::vector<Transition>& rollout, double std, Rng& rng);
 
+  // The clipped surrogate of `batch` under the current policy (advantages given per transition,
+  // already normalised) and, with `backward`, its gradient accumulated into the grads of the
+  // policy's trainable parameters (the head; with train_perception the perception layers too):
+  // surrogate -> clipped normal -> tanh -> head -> perception, the chain update() steps on.
+  SurrogateLoss policy_loss(const std::vector<const Transition*>& batch,
+                            const std::vector<double>& advantages, double std, bool backward);
+  // The trainable parameters of the policy network, in the optimiser's order.
+  NamedParameters<float> policy_trainable() { return trainable(*policy_, kPolicyHead); }
+
   PerceptionNet<float>& policy() { return *policy_; }
   PerceptionNet<float>& value_net() { return *value_; }
   const PpoHyperParameters& hyper_parameters() const { return hp_; }

@@ -197,5 +197,102 @@ TEST(PpoAgent, LearnsAStateDependentActionAndResumesBitIdentically) {
   EXPECT_EQ(a, b);
 }
 
+
+// The policy update's gradient, the whole chain (clipped surrogate -> clipped normal -> tanh ->
+// policy head -> GRU -> encoder), against central differences of the same loss, in both
+// train_perception modes. Float networks: step 2e-3, fourth-order differences, tolerance 3% with
+// a floor of 1e-3 (float rounding of an O(1) loss is ~1e-7 / h; a larger step lets the ratio of
+// the action on the bound, whose log-probability is steep in the mean, cross the clip edge).
+// Old log-probabilities are the current ones shifted by up to +-0.05, so every ratio lies inside
+// the clip range and the loss is smooth where it is differenced; one action sits on a bound (the
+// censored tail's gradient).
+void expect_policy_gradient_matches_finite_differences(bool train_perception) {
+  PpoHyperParameters hp;
+  hp.train_perception = train_perception;
+  PerceptionConfig config;
+  config.taps = 200;
+  const Standardisation<float> identity = Standardisation<float>::identity(200);
+  PpoAgent agent(config, identity, nullptr, "", hp, 5);
+  // Means away from 0, so that the tanh's derivative (1 - mean^2 ~ 0.5) is part of what is checked.
+  for (const NamedParameter<float>& p : agent.policy().head_parameters(PpoAgent::kPolicyHead))
+    if (p.name == "policy.bias") p.param->value(0, 0) = 0.8f, p.param->value(1, 0) = -0.7f;
+  Rng rng(21);
+  std::vector<Transition> transitions(6);
+  std::vector<double> advantages;
+  for (size_t k = 0; k < transitions.size(); ++k) {
+    Transition& t = transitions[k];
+    t.window = state_with(k % 2 ? 0.5 : -0.5, rng);
+    const ActionChoice choice = agent.act(t.window, 0.3, rng);
+    t.action = choice.action;
+    if (k == 0) t.action(0) = 1.0f;  // a clipped draw: the tail mass beyond the bound
+    t.log_prob = ClippedNormal::log_prob(choice.mean, 0.3, t.action) + rng.uniform(-0.05, 0.05);
+    advantages.push_back(rng.uniform(-1, 1));
+  }
+  std::vector<const Transition*> batch;
+  for (const Transition& t : transitions) batch.push_back(&t);
+
+  const NamedParameters<float> trainable = agent.policy_trainable();
+  for (const NamedParameter<float>& p : trainable) p.param->zero_grad();
+  agent.policy_loss(batch, advantages, 0.3, /*backward=*/true);
+  auto loss = [&] { return agent.policy_loss(batch, advantages, 0.3, false).loss; };
+
+  int checked = 0, perception_checked = 0;
+  for (const NamedParameter<float>& p : trainable) {
+    const bool perception = p.name.rfind("policy", 0) != 0;
+    // Every entry of the head, a few of each perception tensor.
+    const Eigen::Index stride = perception ? std::max<Eigen::Index>(1, p.param->size() / 3) : 1;
+    for (Eigen::Index i = 0; i < p.param->size(); i += stride) {
+      float* value = p.param->value.data() + i;
+      const float saved = *value;
+      auto at = [&](float offset) {
+        *value = saved + offset;
+        return loss();
+      };
+      const float h = 2e-3f;
+      const double numeric = (-at(2 * h) + 8 * at(h) - 8 * at(-h) + at(-2 * h)) / (12 * double(h));
+      *value = saved;
+      const double analytic = p.param->grad.data()[i];
+      EXPECT_NEAR(analytic, numeric, 0.03 * std::max({std::abs(analytic), std::abs(numeric), 1e-3 / 0.03}))
+          << p.name << "[" << i << "]";
+      ++checked, perception_checked += perception;
+    }
+  }
+  EXPECT_GT(checked, 10);
+  if (train_perception) EXPECT_GT(perception_checked, 5);
+  else EXPECT_EQ(perception_checked, 0) << "frozen perception layers must not be trainable";
+}
+
+TEST(PpoAgent, PolicyGradientMatchesFiniteDifferencesThroughThePerceptionLayers) {
+  expect_policy_gradient_matches_finite_differences(true);
+}
+
+TEST(PpoAgent, PolicyGradientMatchesFiniteDifferencesWithFrozenPerception) {
+  expect_policy_gradient_matches_finite_differences(false);
+}
+
+// train_perception false: an update moves the heads and leaves every perception parameter of both
+// networks exactly as it was.
+TEST(PpoAgent, FrozenPerceptionLayersStayUnchangedByAnUpdate) {
+  PpoHyperParameters hp;
+  hp.train_perception = false;
+  const Standardisation<float> identity = Standardisation<float>::identity(200);
+  PpoAgent agent(small_config(), identity, nullptr, "", hp, 3);
+  std::vector<RowMat<float>> before, heads_before;
+  for (PerceptionNet<float>* net : {&agent.policy(), &agent.value_net()})
+    for (const NamedParameter<float>& p : net->perception_parameters()) before.push_back(p.param->value);
+  for (const NamedParameter<float>& p : agent.policy().head_parameters(PpoAgent::kPolicyHead))
+    heads_before.push_back(p.param->value);
+  train_bandit(agent, 3, 8, nullptr);
+  size_t k = 0;
+  for (PerceptionNet<float>* net : {&agent.policy(), &agent.value_net()})
+    for (const NamedParameter<float>& p : net->perception_parameters())
+      EXPECT_TRUE(p.param->value == before[k++]) << p.name;
+  k = 0;
+  bool head_moved = false;
+  for (const NamedParameter<float>& p : agent.policy().head_parameters(PpoAgent::kPolicyHead))
+    head_moved = head_moved || !(p.param->value == heads_before[k++]);
+  EXPECT_TRUE(head_moved) << "the policy head did not learn";
+}
+
 }  // namespace
 }  // namespace learning

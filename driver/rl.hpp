@@ -58,7 +58,7 @@ struct RlConfig {
   double Re = 100;
   int episodes = 100;
   int actionsPerEpisode = 10;
-  int window = 100;          // frames of pressure in a state (100 = 10 units)
+  int window = 100;  // frames of pressure in a state (100 = 10 units)
   // Simulated units before the first episode: the held agent's Cd still drifts after 60 (0.638
   // over t 40-60, 0.593 over t 140-160, data/reduced/test4.h5), hence 150.
   double developTime = 150;

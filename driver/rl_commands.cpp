@@ -19,8 +19,10 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
       "Drag reduction by PPO: pretrained / baseline agents, random / stationary references, "
       "resumable");
   command->add_option("--out", options->run.out, "Output folder (one sub-folder per run)");
-  command->add_option("--preset", options->run.preset, "reduced (default), paper (paperCoarse mesh), paperSmall (the paper's numbers on the small "
-                      "mesh: the campaign), tiny (CI)");
+  command->add_option(
+      "--preset", options->run.preset,
+      "reduced (default), paper (paperCoarse mesh), paperSmall (the paper's numbers on the small "
+      "mesh: the campaign), tiny (CI)");
   command
       ->add_option("--config", options->run.configPath,
                    "JSON overriding the preset's fields (see --help-config)")

@@ -96,7 +96,8 @@ std::vector<double> normalise(const std::vector<double>& x) {
   return out;
 }
 
-double explained_variance(const std::vector<double>& prediction, const std::vector<double>& target) {
+double explained_variance(const std::vector<double>& prediction,
+                          const std::vector<double>& target) {
   if (prediction.size() != target.size() || target.empty()) return 0.0;
   auto variance = [](const std::vector<double>& x) {
     const double mean = std::accumulate(x.begin(), x.end(), 0.0) / double(x.size());
@@ -236,8 +237,8 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
   UpdateStats stats;
   const int n = static_cast<int>(rollout.size());
   if (n == 0) return stats;
-  std::vector<double> advantages(rollout.size()), values(rollout.size()), returns_all(rollout.size()),
-      steps(rollout.size());
+  std::vector<double> advantages(rollout.size()), values(rollout.size()),
+      returns_all(rollout.size()), steps(rollout.size());
   for (size_t k = 0; k < rollout.size(); ++k) {
     advantages[k] = rollout[k].advantage, values[k] = rollout[k].value;
     returns_all[k] = rollout[k].ret, steps[k] = rollout[k].step;

@@ -197,7 +197,6 @@ TEST(PpoAgent, LearnsAStateDependentActionAndResumesBitIdentically) {
   EXPECT_EQ(a, b);
 }
 
-
 // The policy update's gradient, the whole chain (clipped surrogate -> clipped normal -> tanh ->
 // policy head -> GRU -> encoder), against central differences of the same loss, in both
 // train_perception modes. Float networks: step 2e-3, fourth-order differences, tolerance 3% with
@@ -252,14 +251,17 @@ void expect_policy_gradient_matches_finite_differences(bool train_perception) {
       const double numeric = (-at(2 * h) + 8 * at(h) - 8 * at(-h) + at(-2 * h)) / (12 * double(h));
       *value = saved;
       const double analytic = p.param->grad.data()[i];
-      EXPECT_NEAR(analytic, numeric, 0.03 * std::max({std::abs(analytic), std::abs(numeric), 1e-3 / 0.03}))
+      EXPECT_NEAR(analytic, numeric,
+                  0.03 * std::max({std::abs(analytic), std::abs(numeric), 1e-3 / 0.03}))
           << p.name << "[" << i << "]";
       ++checked, perception_checked += perception;
     }
   }
   EXPECT_GT(checked, 10);
-  if (train_perception) EXPECT_GT(perception_checked, 5);
-  else EXPECT_EQ(perception_checked, 0) << "frozen perception layers must not be trainable";
+  if (train_perception)
+    EXPECT_GT(perception_checked, 5);
+  else
+    EXPECT_EQ(perception_checked, 0) << "frozen perception layers must not be trainable";
 }
 
 TEST(PpoAgent, PolicyGradientMatchesFiniteDifferencesThroughThePerceptionLayers) {
@@ -279,7 +281,8 @@ TEST(PpoAgent, FrozenPerceptionLayersStayUnchangedByAnUpdate) {
   PpoAgent agent(small_config(), identity, nullptr, "", hp, 3);
   std::vector<RowMat<float>> before, heads_before;
   for (PerceptionNet<float>* net : {&agent.policy(), &agent.value_net()})
-    for (const NamedParameter<float>& p : net->perception_parameters()) before.push_back(p.param->value);
+    for (const NamedParameter<float>& p : net->perception_parameters())
+      before.push_back(p.param->value);
   for (const NamedParameter<float>& p : agent.policy().head_parameters(PpoAgent::kPolicyHead))
     heads_before.push_back(p.param->value);
   train_bandit(agent, 3, 8, nullptr);

@@ -12,7 +12,9 @@
 #   tools/campaign.sh pack   NAME   pack every unfinished case of a stopped NAME into
 #                                   data/partial/NAME/<case>.tar.xz
 # Campaigns (NAME):
-#   datasets-paper   driver dataset --preset paper (train 5,000 units, tests 4 x 500), 2 jobs
+#   datasets-paper   driver dataset --preset paper (train 5,000 units, tests 4 x 500), 2 jobs;
+#                    a finished set is copied to data/paper/ by hand (`pack` says which) and
+#                    then left out
 #   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the horizon-10
 #                    encoder) and baseline, 5 seeds each, one process per core; then the random
 #                    (3 seeds) and stationary references over the same developed flow
@@ -29,7 +31,13 @@ command_of() {
   local weights rl
   case "$1" in
     datasets-paper)
-      echo "$bin/driver dataset --preset paper --out $runs/datasets --jobs 2" ;;
+      # Sets already committed under data/paper/ are finished: only the others run.
+      local sets=""
+      for set in train test1 test2 test3 test4; do
+        [ -f "$root/data/paper/$set.h5" ] || sets="$sets $set"
+      done
+      [ -n "$sets" ] || { echo "campaign: every set is in data/paper/" >&2; exit 0; }
+      echo "$bin/driver dataset --preset paper --out $runs/datasets --jobs 2 --set$sets" ;;
     rl-paperSmall)
       weights=${WEIGHTS:-$root/data/pretrained/reduced-h10/encoder.json}
       rl="$bin/driver rl --preset paperSmall --out $runs/out --weights $weights --resume --no-plot"
@@ -94,7 +102,10 @@ case "$action" in
     fi
     mkdir -p "$partial"
     for c in $(cases_of); do
-      if [ -f "$c.h5" ]; then echo "campaign: $(basename "$c") finished ($c.h5)"; continue; fi
+      if [ -f "$c.h5" ]; then
+        echo "campaign: $(basename "$c") finished: $c.h5 (copy it and its manifest to data/paper/)"
+        continue
+      fi
       latest=$(latest_time "$c")
       # Time folders after the last complete one are dropped (a solver stopped mid-write).
       (cd "$c" && for t in $(ls -d [0-9]* | grep -E '^[0-9.e+-]+$'); do

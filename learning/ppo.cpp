@@ -258,12 +258,13 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
     for (int k = n - 1; k > 0; --k)  // Fisher-Yates with the module's own generator
       std::swap(order[size_t(k)], order[size_t(rng.below(uint64_t(k) + 1))]);
     for (int first = 0; first + minibatch <= n; first += minibatch) {
+      std::vector<const Transition*> members;
       std::vector<Mat<float>> windows;
-      std::vector<double> old_logp, adv, returns;
+      std::vector<double> adv, returns;
       for (int i = first; i < first + minibatch; ++i) {
         const Transition& t = rollout[size_t(order[size_t(i)])];
+        members.push_back(&t);
         windows.push_back(t.window);
-        old_logp.push_back(t.log_prob);
         adv.push_back(advantages[size_t(order[size_t(i)])]);
         returns.push_back(t.ret);
       }
@@ -272,9 +273,7 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
 
       // Policy: clipped surrogate on the log-probability of the executed actions.
       policy_adam_->zero_grad();
-      std::vector<const Transition*> members;
-      for (int b = 0; b < B; ++b) members.push_back(&rollout[size_t(order[size_t(first + b)])]);
-      const SurrogateLoss surrogate = policy_loss(members, adv, std, /*backward=*/true);
+      const SurrogateLoss surrogate = policy_loss(members, batch, adv, std, /*backward=*/true);
       stats.policy_grad_norm += clip_grad_norm(policy_adam_->parameters(), max_norm);
       policy_adam_->step();
 
@@ -316,9 +315,16 @@ SurrogateLoss PpoAgent::policy_loss(const std::vector<const Transition*>& batch,
                                     const std::vector<double>& advantages, double std,
                                     bool backward) {
   std::vector<Mat<float>> windows;
+  for (const Transition* t : batch) windows.push_back(t->window);
+  return policy_loss(batch, stack_windows(windows), advantages, std, backward);
+}
+
+SurrogateLoss PpoAgent::policy_loss(const std::vector<const Transition*>& batch,
+                                    const WindowBatch<float>& input,
+                                    const std::vector<double>& advantages, double std,
+                                    bool backward) {
   std::vector<double> old_logp;
-  for (const Transition* t : batch) windows.push_back(t->window), old_logp.push_back(t->log_prob);
-  const WindowBatch<float> input = stack_windows(windows);
+  for (const Transition* t : batch) old_logp.push_back(t->log_prob);
   const int B = input.batch;
   const bool through_perception = backward && hp_.train_perception;
   const Mat<float> h = through_perception ? policy_->hidden(input) : policy_->hidden_infer(input);

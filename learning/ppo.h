@@ -27,6 +27,7 @@
 #include "learning/perception_net.h"
 #include "learning/rng.h"
 #include "learning/tensor.h"
+#include "learning/window_batch.h"
 
 namespace learning {
 
@@ -175,6 +176,10 @@ class PpoAgent {
 
  private:
   NamedParameters<float> trainable(PerceptionNet<float>& net, const char* head);
+  // policy_loss on windows already stacked (update() stacks each minibatch once, for both nets).
+  SurrogateLoss policy_loss(const std::vector<const Transition*>& batch,
+                            const WindowBatch<float>& input, const std::vector<double>& advantages,
+                            double std, bool backward);
   PpoHyperParameters hp_;
   std::unique_ptr<PerceptionNet<float>> policy_, value_;
   std::unique_ptr<Adam<float>> policy_adam_, value_adam_;

@@ -46,6 +46,12 @@ MergedSamples samplesOf(const fs::path& caseDir) {
 // Equal to the last printed digit; NaN (a single cylinder's absent second body) equals NaN.
 bool same(double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); }
 
+// The scalar columns of a sample, named for messages.
+const std::pair<const char*, double Sample::*> kScalarFields[] = {
+    {"agentY", &Sample::agentY},         {"obstacleY", &Sample::obstacleY},
+    {"agentCd", &Sample::agentCd},       {"agentCl", &Sample::agentCl},
+    {"obstacleCd", &Sample::obstacleCd}, {"obstacleCl", &Sample::obstacleCl}};
+
 // Every sample equal, field by field (doubles as printed by the function object).
 void expectIdenticalSamples(const MergedSamples& tracking, const MergedSamples& classic,
                             std::size_t expectedCount) {
@@ -55,18 +61,9 @@ void expectIdenticalSamples(const MergedSamples& tracking, const MergedSamples& 
     const Sample& a = tracking.samples[i];
     const Sample& b = classic.samples[i];
     ASSERT_EQ(a.time, b.time);
-    EXPECT_TRUE(same(a.agentY, b.agentY))
-        << "agentY at t = " << a.time << ": " << a.agentY << " vs " << b.agentY;
-    EXPECT_TRUE(same(a.obstacleY, b.obstacleY))
-        << "obstacleY at t = " << a.time << ": " << a.obstacleY << " vs " << b.obstacleY;
-    EXPECT_TRUE(same(a.agentCd, b.agentCd))
-        << "agentCd at t = " << a.time << ": " << a.agentCd << " vs " << b.agentCd;
-    EXPECT_TRUE(same(a.agentCl, b.agentCl))
-        << "agentCl at t = " << a.time << ": " << a.agentCl << " vs " << b.agentCl;
-    EXPECT_TRUE(same(a.obstacleCd, b.obstacleCd))
-        << "obstacleCd at t = " << a.time << ": " << a.obstacleCd << " vs " << b.obstacleCd;
-    EXPECT_TRUE(same(a.obstacleCl, b.obstacleCl))
-        << "obstacleCl at t = " << a.time << ": " << a.obstacleCl << " vs " << b.obstacleCl;
+    for (const auto& [name, field] : kScalarFields)
+      EXPECT_TRUE(same(a.*field, b.*field))
+          << name << " at t = " << a.time << ": " << a.*field << " vs " << b.*field;
     ASSERT_EQ(a.p.size(), b.p.size());
     std::size_t differingTaps = 0;
     for (std::size_t k = 0; k < a.p.size(); ++k) differingTaps += a.p[k] != b.p[k];

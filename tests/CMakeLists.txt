@@ -12,6 +12,10 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.rl_campaign
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_campaign_test.py)
   set_tests_properties(tools.rl_campaign PROPERTIES LABELS driver)
+  # docs/results.md equals what tools/make_results_doc.py writes from the committed data/ now.
+  add_test(NAME tools.results_doc
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/make_results_doc_test.py)
+  set_tests_properties(tools.results_doc PROPERTIES LABELS driver)
   if(PERCEPTFOAM_BUILD_OPENFOAM_PLUGIN)
     add_subdirectory(solver)
     add_subdirectory(slurm)

@@ -1,6 +1,7 @@
 #!/usr/bin/python3
-"""Every figure of SPEC section 9 that the given run folders allow, collected in one folder with
-a Markdown gallery (OUT/README.md) that also lists what is still missing and why.
+"""Every figure of the paper (docs/paper.md section 9) that the given run folders allow,
+collected in one folder with a Markdown gallery (OUT/README.md) that also lists what is still
+missing and why.
 
     tools/make_figures.py --out docs/figures/reduced \\
         [--datasets runs/datasets/reduced] [--validation runs/validation/small [more ...]] \\

@@ -382,19 +382,23 @@ def config_note(folder):
 
 
 def pretrain_section(page):
+    early_step = 100  # how soon the pretext task is solved: the loss this early in training
     rows, sources = [], []
     for path in sorted(DATA.glob("pretrained/*/summary.json")):
         s = read_json(path)
+        log = read_jsonl(path.parent / "loss.jsonl")
+        early = next(line["val_loss"] for line in log if line["step"] == early_step)
         rows.append([rel(path.parent), config_note(path.parent), s["steps"], s["threads"],
-                     f"{s['trainLoss']:.3f}", f"{s['validationLoss']:.3f}",
+                     f"{early:.3f}", f"{s['trainLoss']:.3f}", f"{s['validationLoss']:.3f}",
                      f"{s['collapse']:.2f}", f"{s['wallSeconds'] / 60:.1f} min"])
-        sources.append(rel(path))
+        sources += [rel(path), rel(path.parent / "loss.jsonl")]
     page.add(f"## Pretraining ({paper_ref(4)})",
              "`driver pretrain` on `data/reduced/train.h5`. The loss is -(cos1 + cos2), so -2 "
              "is a perfect prediction; the collapse signal is about 1 for latents spread over "
              "the sphere and 0 for a collapsed encoder.")
-    page.table(["run", "config", "steps", "threads", "final train loss", "validation loss",
-                "collapse signal", "wall"], rows, sources)
+    page.table(["run", "config", "steps", "threads", f"validation loss at step {early_step}",
+                "final train loss", "final validation loss", "collapse signal", "wall"],
+               rows, sources)
 
 
 def perception_section(page):
@@ -421,12 +425,17 @@ def perception_section(page):
                      ", ".join(f"{r:.2f}" for r in ratios), "", "", f"{paper_ratio:.2f}"])
         sources += [rel(path), rel(path.parent / "manifest.json")]
         better = sum(r > 1 for r in ratios)
+        pretrained = s["agents"]["pretrained"]
         sentences.append(
             f"{rel(path.parent)} (encoder `{manifest['pretrained']}` as its manifest names it): "
             f"pretraining "
             f"lowers the test error in {better} of {len(ratios)} seeds; the ratio of the means "
             f"is {s['ratioOfMeans']:.2f} against the paper's {paper_ratio:.2f}, so the paper's "
-            f"advantage is {'reproduced' if s['ratioOfMeans'] >= paper_ratio else 'not reproduced'}.")
+            f"advantage is {'reproduced' if s['ratioOfMeans'] >= paper_ratio else 'not reproduced'}; "
+            f"its pretrained agent's final train MSE {pretrained['finalTrainMseMean']:.4f} is "
+            f"{pretrained['minTestMseMean'] / pretrained['finalTrainMseMean']:.1f}x below its "
+            "minimum test MSE (it fits the one training trajectory far better than the test "
+            "sets).")
     page.table(["run", "agent", "min test MSE", "per seed", "RMSE of the mean",
                 "final train MSE", "paper ratio"], rows, sources)
     page.add(" ".join(sentences))
@@ -454,7 +463,8 @@ def rl_section(page):
         cd, lines = r["mean_cd"], logs[r["dir"]]
         share = sum(x.get("learner_s", 0.0) for x in lines) / sum(x["wall_s"] for x in lines)
         per_run[r["dir"]] = {"encoder": lines[0]["encoder"], "first": np.mean(cd[:k]),
-                             "last": np.mean(cd[-k:]), "all": np.mean(cd)}
+                             "last": np.mean(cd[-k:]), "all": np.mean(cd),
+                             "closer": stray(lines[-k:]) < stray(lines[:k])}
         rows.append([r["dir"], len(cd), f"{np.mean(cd[:k]):.3f}", f"{np.mean(cd[-k:]):.3f}",
                      f"{np.mean(cd):.3f}", f"{min(cd):.3f}", f"{stray(lines[:k]):.2f}",
                      f"{stray(lines[-k:]):.2f}", f"{100 * share:.2f}%"])
@@ -502,7 +512,11 @@ def rl_section(page):
     lowest_run = min((d for d, v in per_run.items() if v["encoder"] in learners),
                      key=lambda d: per_run[d]["last"])
     lowest = per_run[lowest_run]["last"]
+    learner_runs = [v for v in per_run.values() if v["encoder"] in learners]
     sentences = [
+        f"{sum(v['closer'] for v in learner_runs)} of {len(learner_runs)} learner runs move "
+        f"nearer the centreline (the obstacle's shielding wake) in their last {k} episodes "
+        f"than in their first {k}.",
         f"Random motion costs Cd {pm(*mean_std(x['all'] for x in by_encoder['random']))} "
         f"(all episodes, mean over its runs), against the paper's about "
         f"{PAPER['rl_random_cd']}.",

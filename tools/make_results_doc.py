@@ -17,7 +17,6 @@ import argparse
 import csv
 import json
 import math
-import re
 import sys
 from pathlib import Path
 
@@ -38,6 +37,20 @@ PAPER = {
 }
 
 
+# The anchors of docs/paper.md's sections, which map the paper and our choices to the code.
+PAPER_SECTIONS = {
+    1: "1-fluid-environment", 2: "2-data-sets", 3: "3-perception-network", 4: "4-pretraining",
+    5: "5-obstacle-perception", 6: "6-drag-reduction-by-ppo", 7: "7-sensitivity-maps",
+    8: "8-solver-validation", 9: "9-figures",
+}
+
+
+def paper_ref(*sections):
+    """A link to docs/paper.md's section(s), as the page shows it."""
+    links = [f"[paper.md section {n}](paper.md#{PAPER_SECTIONS[n]})" for n in sections]
+    return ", ".join(links)
+
+
 # ---- Small helpers ----
 
 def rel(path):
@@ -53,20 +66,6 @@ def read_json(path):
 def read_jsonl(path):
     with open(path) as f:
         return [json.loads(line) for line in f if line.strip()]
-
-
-# The anchors of docs/paper.md's sections, which map the paper and our choices to the code.
-PAPER_SECTIONS = {
-    1: "1-fluid-environment", 2: "2-data-sets", 3: "3-perception-network", 4: "4-pretraining",
-    5: "5-obstacle-perception", 6: "6-drag-reduction-by-ppo", 7: "7-sensitivity-maps",
-    8: "8-solver-validation", 9: "9-figures",
-}
-
-
-def paper_ref(*sections):
-    """A link to docs/paper.md's section(s), as the page shows it."""
-    links = [f"[paper.md section {n}](paper.md#{PAPER_SECTIONS[n]})" for n in sections]
-    return ", ".join(links)
 
 
 def pct(x, digits=1):
@@ -425,13 +424,14 @@ def perception_section(page):
                      ", ".join(f"{r:.2f}" for r in ratios), "", "", f"{paper_ratio:.2f}"])
         sources += [rel(path), rel(path.parent / "manifest.json")]
         better = sum(r > 1 for r in ratios)
+        verdict = "reproduced" if s["ratioOfMeans"] >= paper_ratio else "not reproduced"
         pretrained = s["agents"]["pretrained"]
         sentences.append(
             f"{rel(path.parent)} (encoder `{manifest['pretrained']}` as its manifest names it): "
             f"pretraining "
             f"lowers the test error in {better} of {len(ratios)} seeds; the ratio of the means "
             f"is {s['ratioOfMeans']:.2f} against the paper's {paper_ratio:.2f}, so the paper's "
-            f"advantage is {'reproduced' if s['ratioOfMeans'] >= paper_ratio else 'not reproduced'}; "
+            f"advantage is {verdict}; "
             f"its pretrained agent's final train MSE {pretrained['finalTrainMseMean']:.4f} is "
             f"{pretrained['minTestMseMean'] / pretrained['finalTrainMseMean']:.1f}x below its "
             "minimum test MSE (it fits the one training trajectory far better than the test "
@@ -576,13 +576,15 @@ def sensitivity_section(page):
         sys.exit(f"{rel(path)}: {len(header)} labels in the header, {len(body[0])} columns")
     angle = np.array([float(row[header.index("theta_deg")]) for row in body])
     from_front = np.minimum(angle, 360.0 - angle)  # degrees from the upstream stagnation point
-    sectors = [("front (0-45)", 0, 45), ("shoulders (45-135)", 45, 135), ("rear (135-180)", 135, 181)]
+    sectors = [("front (0-45)", 0, 45), ("shoulders (45-135)", 45, 135),
+               ("rear (135-180)", 135, 181)]
     rows = []
     for column, model in enumerate(header):
         if model in ("tap", "theta_deg"):
             continue
         s = np.array([float(row[column]) for row in body])
-        shares = [s[(from_front >= lo) & (from_front < hi)].sum() / s.sum() for _, lo, hi in sectors]
+        shares = [s[(from_front >= lo) & (from_front < hi)].sum() / s.sum()
+                  for _, lo, hi in sectors]
         rows.append([model] + [f"{100 * x:.0f}%" for x in shares]
                     + [f"{angle[int(np.argmax(s))]:g}"])
     page.add(f"## Sensitivity maps ({paper_ref(7)})",

@@ -1,62 +1,65 @@
 find_package(CLI11 REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 
-# Everything of the driver except main(), so the tests link the same code the executable runs.
+# The driver in four layers, one folder and one library each; a layer uses only those above it.
+#   core/    what every stage shares and knows no OpenFOAM: config schema, run folders (lock,
+#            manifest, checkpoints, logs), data files, processes and executors, the environment
+#            interface
+#   fluid/   everything that knows OpenFOAM's case layout: the case config and writer, the
+#            environments (OpenFOAM and the synthetic stand-in), the flow factory
+#   stages/  dataset, validate, pretrain, perceive, sensitivity, rl: each a config plus its loop
+#   cli/     the `driver` executable: one file per group of subcommands over the stages
 add_library(driver_core STATIC
-  config.cpp
-  trajectory.cpp
-  command_file.cpp
-  file_util.cpp
-  sample_file.cpp
-  process.cpp
-  executor.cpp
-  run_lock.cpp
-  dataset.cpp
-  manifest.cpp
-  move_command.cpp
-  numbers.cpp
-  signal_stats.cpp
-  synthetic_environment.cpp
+  core/config_schema.cpp
+  core/command_file.cpp
+  core/file_util.cpp
+  core/sample_file.cpp
+  core/process.cpp
+  core/executor.cpp
+  core/run_lock.cpp
+  core/dataset.cpp
+  core/manifest.cpp
+  core/move_command.cpp
+  core/numbers.cpp
+  core/signal_stats.cpp
+  core/training_common.cpp
 )
 target_include_directories(driver_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(driver_core SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(driver_core PUBLIC nlohmann_json::nlohmann_json CLI11::CLI11 ${HDF5_C_LIBRARIES}
-                                          Threads::Threads)
+                                          Threads::Threads perceptfoam_learning)
 target_compile_definitions(driver_core PUBLIC
   PERCEPTFOAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   PERCEPTFOAM_VERSION="${PROJECT_VERSION}"
   PERCEPTFOAM_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib")
 perceptfoam_warnings(driver_core)
 
-# The OpenFOAM side of the driver: case generation and the running environment. It talks to the
-# solver only through files and processes (no OpenFOAM headers), see docs/formats.md.
-add_library(driver_openfoam STATIC
-  case_writer.cpp
-  openfoam_environment.cpp
-  simulate.cpp
-  dataset_runner.cpp
-  validation.cpp
+# The OpenFOAM side: case generation and the running environments. It talks to the solver only
+# through files and processes (no OpenFOAM headers), see docs/formats.md.
+add_library(driver_fluid STATIC
+  fluid/case_config.cpp
+  fluid/trajectory.cpp
+  fluid/case_writer.cpp
+  fluid/openfoam_environment.cpp
+  fluid/synthetic_environment.cpp
+  fluid/simulate.cpp
 )
-target_link_libraries(driver_openfoam PUBLIC driver_core)
-perceptfoam_warnings(driver_openfoam)
+target_link_libraries(driver_fluid PUBLIC driver_core)
+perceptfoam_warnings(driver_fluid)
 
-add_executable(driver main.cpp fluid_commands.cpp learning_commands.cpp validate_commands.cpp
-                      rl_commands.cpp)
-target_link_libraries(driver PRIVATE driver_rl)
+# The stages: where data sets, environments and the learning module meet.
+add_library(driver_stages STATIC
+  stages/dataset_runner.cpp
+  stages/validation.cpp
+  stages/pretrain.cpp
+  stages/perceive.cpp
+  stages/sensitivity.cpp
+  stages/rl.cpp
+)
+target_link_libraries(driver_stages PUBLIC driver_fluid perceptfoam_learning)
+perceptfoam_warnings(driver_stages)
+
+add_executable(driver cli/main.cpp cli/fluid_commands.cpp cli/learning_commands.cpp
+                      cli/validate_commands.cpp cli/rl_commands.cpp)
+target_link_libraries(driver PRIVATE driver_stages)
 perceptfoam_warnings(driver)
-
-# The learning stages (pretrain, perceive): where data sets meet the learning module.
-add_library(driver_learning STATIC
-  training_common.cpp
-  pretrain.cpp
-  perceive.cpp
-  sensitivity.cpp
-)
-target_link_libraries(driver_learning PUBLIC driver_core perceptfoam_learning)
-perceptfoam_warnings(driver_learning)
-
-# Reinforcement learning (driver rl): the one place where the fluid environment and the learning
-# module meet at run time, through the FluidEnvironment interface.
-add_library(driver_rl STATIC rl.cpp)
-target_link_libraries(driver_rl PUBLIC driver_openfoam driver_learning)
-perceptfoam_warnings(driver_rl)

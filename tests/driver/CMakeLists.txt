@@ -9,7 +9,7 @@ add_executable(driver_unit_tests
   manifest_test.cpp
   executor_test.cpp
 )
-target_link_libraries(driver_unit_tests PRIVATE driver_core GTest::gtest_main)
+target_link_libraries(driver_unit_tests PRIVATE driver_fluid GTest::gtest_main)
 target_compile_definitions(driver_unit_tests PRIVATE
   PERCEPTFOAM_TEST_PYTHON="/usr/bin/python3")
 perceptfoam_warnings(driver_unit_tests)
@@ -17,7 +17,7 @@ gtest_discover_tests(driver_unit_tests PROPERTIES LABELS driver)
 
 # The learning stages (pretrain, perceive) on small synthetic data sets: a few seconds.
 add_executable(driver_learning_tests learning_stages_test.cpp sensitivity_test.cpp)
-target_link_libraries(driver_learning_tests PRIVATE driver_learning GTest::gtest_main)
+target_link_libraries(driver_learning_tests PRIVATE driver_stages GTest::gtest_main)
 target_compile_definitions(driver_learning_tests PRIVATE PERCEPTFOAM_TEST_PYTHON="/usr/bin/python3")
 perceptfoam_warnings(driver_learning_tests)
 gtest_discover_tests(driver_learning_tests PROPERTIES LABELS driver)
@@ -26,13 +26,13 @@ gtest_discover_tests(driver_learning_tests PROPERTIES LABELS driver)
 # oscillation's config and case files (no solver run): under a second.
 add_executable(validation_unit_tests signal_stats_test.cpp validation_table_test.cpp
                                      divergence_test.cpp)
-target_link_libraries(validation_unit_tests PRIVATE driver_openfoam GTest::gtest_main)
+target_link_libraries(validation_unit_tests PRIVATE driver_stages GTest::gtest_main)
 perceptfoam_warnings(validation_unit_tests)
 gtest_discover_tests(validation_unit_tests PROPERTIES LABELS driver)
 
 # driver rl on the synthetic environment (no solver): action mapping, PPO learning, resume.
 add_executable(driver_rl_tests rl_test.cpp)
-target_link_libraries(driver_rl_tests PRIVATE driver_rl GTest::gtest_main)
+target_link_libraries(driver_rl_tests PRIVATE driver_stages GTest::gtest_main)
 target_compile_definitions(driver_rl_tests PRIVATE PERCEPTFOAM_TEST_PYTHON="/usr/bin/python3"
   PERCEPTFOAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 perceptfoam_warnings(driver_rl_tests)

@@ -1,4 +1,4 @@
-#include "driver/command_file.hpp"
+#include "driver/core/command_file.hpp"
 
 #include <gtest/gtest.h>
 

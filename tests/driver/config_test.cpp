@@ -1,4 +1,4 @@
-#include "driver/config.hpp"
+#include "driver/fluid/case_config.hpp"
 
 #include <gtest/gtest.h>
 
@@ -119,7 +119,7 @@ TEST(Config, WrongTypesAreRejected) {
   EXPECT_EQ(errorOf(R"({"preset": 1})"),
             "cfg.json: field 'preset' must be a string (one of: small, medium, paperCoarse, "
             "paperFine)");
-  EXPECT_EQ(errorOf("[1, 2]"), "cfg.json: the configuration must be a JSON object { ... }");
+  EXPECT_EQ(errorOf("[1, 2]"), "cfg.json: the configuration must be a JSON object");
 }
 
 TEST(Config, OutOfRangeValuesAreRejected) {
@@ -280,7 +280,7 @@ TEST(Config, LoadFileNamesTheFileAndAllowsComments) {
 TEST(Config, DocumentationCoversEveryResolvedField) {
   // Every leaf of the resolved JSON has a documentation row and vice versa.
   std::set<std::string> documented;
-  for (const ConfigFieldDoc& doc : caseConfigFieldDocs()) {
+  for (const ConfigFieldDoc& doc : caseConfigSchema().docs()) {
     EXPECT_FALSE(doc.meaning.empty()) << doc.name;
     EXPECT_FALSE(doc.allowed.empty()) << doc.name;
     if (doc.type != "object") documented.insert(doc.name);
@@ -295,11 +295,11 @@ TEST(Config, DocumentationCoversEveryResolvedField) {
     }
   }
   EXPECT_EQ(documented, resolved);
-  auto docs = caseConfigFieldDocs();
+  auto docs = caseConfigSchema().docs();
   EXPECT_EQ(docs[2].name, "Re");
   EXPECT_EQ(docs[2].defaultValue, "100.0");
   EXPECT_EQ(docs[2].allowed, "[10, 300]");
-  std::string table = caseConfigFieldTable();
+  std::string table = caseConfigSchema().markdownTable();
   EXPECT_NE(table.find("| `obstacle.speedRange` | [number, number] | `[0.2,0.4]` | each in (0, 2], "
                        "lo <= hi |"),
             std::string::npos)

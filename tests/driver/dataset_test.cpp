@@ -1,4 +1,4 @@
-#include "driver/dataset.hpp"
+#include "driver/core/dataset.hpp"
 
 #include <gtest/gtest.h>
 #include <hdf5.h>
@@ -6,7 +6,7 @@
 #include <cmath>
 #include <filesystem>
 
-#include "driver/process.hpp"
+#include "driver/core/process.hpp"
 #include "tests/driver/test_util.hpp"
 
 namespace perceptfoam {

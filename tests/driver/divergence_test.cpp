@@ -5,7 +5,7 @@
 #include <cmath>
 #include <limits>
 
-#include "driver/openfoam_environment.hpp"
+#include "driver/fluid/openfoam_environment.hpp"
 
 namespace perceptfoam {
 namespace {

@@ -7,11 +7,11 @@
 #include <filesystem>
 #include <sstream>
 
-#include "driver/dataset.hpp"
-#include "driver/perceive.hpp"
-#include "driver/pretrain.hpp"
-#include "driver/process.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/stages/perceive.hpp"
+#include "driver/stages/pretrain.hpp"
+#include "driver/core/process.hpp"
+#include "driver/core/training_common.hpp"
 #include "learning/state_dict.h"
 #include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"

@@ -1,10 +1,10 @@
-#include "driver/manifest.hpp"
+#include "driver/core/manifest.hpp"
 
 #include <gtest/gtest.h>
 
 #include <regex>
 
-#include "driver/process.hpp"
+#include "driver/core/process.hpp"
 #include "tests/driver/test_util.hpp"
 
 namespace perceptfoam {

@@ -1,4 +1,4 @@
-#include "driver/process.hpp"
+#include "driver/core/process.hpp"
 
 #include <gtest/gtest.h>
 #include <signal.h>

@@ -1,6 +1,6 @@
 // `driver rl` without a solver: the action mapping of SPEC section 6, config errors, PPO learning
 // on the synthetic drag landscape, and checkpoint + resume giving the uninterrupted learning curve.
-#include "driver/rl.hpp"
+#include "driver/stages/rl.hpp"
 
 #include <gtest/gtest.h>
 
@@ -10,11 +10,11 @@
 #include <optional>
 #include <sstream>
 
-#include "driver/config.hpp"
-#include "driver/manifest.hpp"
-#include "driver/process.hpp"
-#include "driver/synthetic_environment.hpp"
-#include "driver/training_common.hpp"
+#include "driver/fluid/case_config.hpp"
+#include "driver/core/manifest.hpp"
+#include "driver/core/process.hpp"
+#include "driver/fluid/synthetic_environment.hpp"
+#include "driver/core/training_common.hpp"
 #include "learning/ppo.h"
 #include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"

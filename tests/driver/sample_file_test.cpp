@@ -1,4 +1,4 @@
-#include "driver/sample_file.hpp"
+#include "driver/core/sample_file.hpp"
 
 #include <gtest/gtest.h>
 

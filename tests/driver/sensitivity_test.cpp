@@ -1,7 +1,7 @@
 // `driver sensitivity` on a hand-built encoder whose answer is known: its input standardisation
 // divides every tap but 0..9 by 1e9, so h_t depends on those ten taps only and the map must peak
 // there and vanish elsewhere. Also the CSV, the JSON and a real figure.
-#include "driver/sensitivity.hpp"
+#include "driver/stages/sensitivity.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,9 +9,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "driver/dataset.hpp"
-#include "driver/process.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/core/process.hpp"
+#include "driver/core/training_common.hpp"
 #include "learning/state_dict.h"
 #include "tests/driver/test_util.hpp"
 

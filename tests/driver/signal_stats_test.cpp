@@ -1,5 +1,5 @@
 // The wake estimators of the validation suite on synthetic signals with known answers.
-#include "driver/signal_stats.hpp"
+#include "driver/core/signal_stats.hpp"
 
 #include <gtest/gtest.h>
 

@@ -7,9 +7,9 @@
 #include <ostream>
 #include <string>
 
-#include "driver/dataset.hpp"
-#include "driver/pretrain.hpp"
-#include "driver/rl.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/stages/pretrain.hpp"
+#include "driver/stages/rl.hpp"
 #include "learning/rng.h"
 
 namespace perceptfoam {

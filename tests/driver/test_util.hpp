@@ -4,8 +4,8 @@
 #include <ostream>
 #include <string>
 
-#include "driver/move_command.hpp"
-#include "driver/numbers.hpp"
+#include "driver/core/move_command.hpp"
+#include "driver/core/numbers.hpp"
 
 namespace perceptfoam {
 

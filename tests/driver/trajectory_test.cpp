@@ -1,4 +1,4 @@
-#include "driver/trajectory.hpp"
+#include "driver/fluid/trajectory.hpp"
 
 #include <gtest/gtest.h>
 

@@ -6,12 +6,12 @@
 #include <fstream>
 #include <sstream>
 
-#include "driver/case_writer.hpp"
-#include "driver/command_file.hpp"
-#include "driver/manifest.hpp"
-#include "driver/numbers.hpp"
-#include "driver/trajectory.hpp"
-#include "driver/validation.hpp"
+#include "driver/fluid/case_writer.hpp"
+#include "driver/core/command_file.hpp"
+#include "driver/core/manifest.hpp"
+#include "driver/core/numbers.hpp"
+#include "driver/fluid/trajectory.hpp"
+#include "driver/stages/validation.hpp"
 #include "test_util.hpp"
 
 namespace perceptfoam {

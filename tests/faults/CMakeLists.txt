@@ -27,7 +27,7 @@ add_executable(fault_tests
   disk_full_test.cpp
   same_folder_test.cpp
 )
-target_link_libraries(fault_tests PRIVATE driver_rl fault_table GTest::gtest_main)
+target_link_libraries(fault_tests PRIVATE driver_stages fault_table GTest::gtest_main)
 target_compile_definitions(fault_tests PRIVATE
   PERCEPTFOAM_DRIVER_BINARY="$<TARGET_FILE:driver>")
 add_dependencies(fault_tests driver fault_table_report)

@@ -7,8 +7,8 @@
 
 #include <sstream>
 
-#include "driver/pretrain.hpp"
-#include "driver/rl.hpp"
+#include "driver/stages/pretrain.hpp"
+#include "driver/stages/rl.hpp"
 #include "tests/faults/fault_util.hpp"
 #include "tests/faults/stages.hpp"
 

@@ -6,13 +6,13 @@
 
 #include <sstream>
 
-#include "driver/dataset.hpp"
-#include "driver/file_util.hpp"
-#include "driver/manifest.hpp"
-#include "driver/pretrain.hpp"
-#include "driver/rl.hpp"
-#include "driver/run_lock.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/core/file_util.hpp"
+#include "driver/core/manifest.hpp"
+#include "driver/stages/pretrain.hpp"
+#include "driver/stages/rl.hpp"
+#include "driver/core/run_lock.hpp"
+#include "driver/core/training_common.hpp"
 #include "learning/perception_net.h"
 #include "learning/state_dict.h"
 #include "tests/faults/fault_util.hpp"

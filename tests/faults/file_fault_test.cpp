@@ -5,9 +5,9 @@
 
 #include <sstream>
 
-#include "driver/dataset.hpp"
-#include "driver/rl.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/stages/rl.hpp"
+#include "driver/core/training_common.hpp"
 #include "learning/perception_net.h"
 #include "learning/state_dict.h"
 #include "tests/faults/fault_util.hpp"

@@ -6,12 +6,12 @@
 #include <regex>
 #include <sstream>
 
-#include "driver/command_file.hpp"
-#include "driver/numbers.hpp"
-#include "driver/perceive.hpp"
-#include "driver/pretrain.hpp"
-#include "driver/rl.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/command_file.hpp"
+#include "driver/core/numbers.hpp"
+#include "driver/stages/perceive.hpp"
+#include "driver/stages/pretrain.hpp"
+#include "driver/stages/rl.hpp"
+#include "driver/core/training_common.hpp"
 #include "tests/faults/fault_util.hpp"
 #include "tests/faults/stages.hpp"
 

@@ -1,7 +1,7 @@
 // The output-folder lock across processes: a second taker is refused naming the first, a lock of
 // a killed holder is taken over (also by several racing takers, one at a time), sub-folders of
 // one output folder lock independently.
-#include "driver/run_lock.hpp"
+#include "driver/core/run_lock.hpp"
 
 #include <gtest/gtest.h>
 

@@ -7,9 +7,9 @@
 
 #include <sstream>
 
-#include "driver/pretrain.hpp"
-#include "driver/rl.hpp"
-#include "driver/run_lock.hpp"
+#include "driver/stages/pretrain.hpp"
+#include "driver/stages/rl.hpp"
+#include "driver/core/run_lock.hpp"
 #include "tests/faults/fault_util.hpp"
 #include "tests/faults/stages.hpp"
 

@@ -6,10 +6,10 @@
 #include <string>
 #include <vector>
 
-#include "driver/dataset.hpp"
-#include "driver/pretrain.hpp"
-#include "driver/rl.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/stages/pretrain.hpp"
+#include "driver/stages/rl.hpp"
+#include "driver/core/training_common.hpp"
 #include "learning/rng.h"
 #include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"

@@ -19,7 +19,7 @@ gtest_discover_tests(slurm_executor_tests PROPERTIES LABELS slurm TIMEOUT 300
 # On the real solver: the tiny data sets as one job array and a two-environment RL run (one job
 # per environment, one of them cancelled mid-episode) equal the local executor's (minutes).
 add_executable(slurm_e2e_tests slurm_e2e_test.cpp)
-target_link_libraries(slurm_e2e_tests PRIVATE driver_learning fault_table GTest::gtest_main)
+target_link_libraries(slurm_e2e_tests PRIVATE driver_stages fault_table GTest::gtest_main)
 target_compile_definitions(slurm_e2e_tests PRIVATE
   PERCEPTFOAM_TEST_WORK_DIR="${CMAKE_BINARY_DIR}/slurm-tests"
   PERCEPTFOAM_DRIVER_EXECUTABLE="$<TARGET_FILE:driver>")

@@ -9,11 +9,11 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "driver/dataset.hpp"
-#include "driver/file_util.hpp"
-#include "driver/manifest.hpp"
-#include "driver/process.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/core/file_util.hpp"
+#include "driver/core/manifest.hpp"
+#include "driver/core/process.hpp"
+#include "driver/core/training_common.hpp"
 #include "tests/faults/fault_table.hpp"
 
 namespace perceptfoam {

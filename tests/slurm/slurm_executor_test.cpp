@@ -8,8 +8,8 @@
 #include <fstream>
 #include <thread>
 
-#include "driver/executor.hpp"
-#include "driver/file_util.hpp"
+#include "driver/core/executor.hpp"
+#include "driver/core/file_util.hpp"
 
 namespace perceptfoam {
 namespace {

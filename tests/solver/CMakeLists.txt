@@ -13,7 +13,7 @@ function(perceptfoam_solver_test name source)
   add_dependencies(${name} perceptFoam driver)
 endfunction()
 
-perceptfoam_solver_test(solver_tests solver_test.cpp driver_openfoam fault_table)
+perceptfoam_solver_test(solver_tests solver_test.cpp driver_stages fault_table)
 gtest_discover_tests(solver_tests PROPERTIES LABELS solver TIMEOUT 600 DISCOVERY_TIMEOUT 60
                      FIXTURES_REQUIRED fault_table)
 
@@ -28,27 +28,27 @@ set_tests_properties(cli.gen_case_rejects_out_of_range_field cli.gen_case_reject
                      PROPERTIES LABELS driver)
 
 # The validation suite (driver validate) on two 3-unit runs: the machinery, not the physics.
-perceptfoam_solver_test(validation_solver_tests validation_solver_test.cpp driver_openfoam)
+perceptfoam_solver_test(validation_solver_tests validation_solver_test.cpp driver_stages)
 gtest_discover_tests(validation_solver_tests PROPERTIES LABELS solver TIMEOUT 600
                      DISCOVERY_TIMEOUT 60)
 
 # The data pipeline on the real solver: `driver dataset --preset tiny` (five short sets, 2 jobs),
 # then `driver pretrain` and `driver perceive` on its files. One ctest test for the whole binary,
 # so the data sets (the minutes) are made once and shared by its gtest cases.
-perceptfoam_solver_test(dataset_e2e_tests dataset_e2e_test.cpp driver_openfoam driver_learning)
+perceptfoam_solver_test(dataset_e2e_tests dataset_e2e_test.cpp driver_stages)
 add_test(NAME solver.dataset_e2e COMMAND dataset_e2e_tests)
 # COST: the longest tests start first under ctest -j (a clean CI clone has no timing history).
 set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 900 COST 1000)
 
 # driver rl --preset tiny on the real solver: a solver crash redone, a killed driver resumed,
 # both equal to the undisturbed run (a few minutes).
-perceptfoam_solver_test(rl_solver_tests rl_solver_test.cpp driver_learning fault_table)
+perceptfoam_solver_test(rl_solver_tests rl_solver_test.cpp driver_stages fault_table)
 gtest_discover_tests(rl_solver_tests PROPERTIES LABELS solver TIMEOUT 1500 COST 500
                      FIXTURES_REQUIRED fault_table DISCOVERY_TIMEOUT 60)
 
 # Solver-side faults (rows of the fault table of tests/faults): a data set's solver killed and
 # hung, a diverging flow (a few minutes).
-perceptfoam_solver_test(fault_solver_tests fault_solver_test.cpp driver_openfoam driver_learning
+perceptfoam_solver_test(fault_solver_tests fault_solver_test.cpp driver_stages
                         fault_table)
 # One ctest test for the binary: a list-valued LABELS would not survive gtest_discover_tests.
 add_test(NAME solver.faults COMMAND fault_solver_tests)
@@ -57,6 +57,6 @@ set_tests_properties(solver.faults PROPERTIES LABELS "solver;faults" TIMEOUT 150
 
 # The two overset donor searches (solver.oversetMethod) give identical samples: a data-set case,
 # the single oscillating cylinder, fast moves, a coupled case and `mpirun -np 2` (a few minutes).
-perceptfoam_solver_test(overset_method_tests overset_method_test.cpp driver_openfoam)
+perceptfoam_solver_test(overset_method_tests overset_method_test.cpp driver_stages)
 gtest_discover_tests(overset_method_tests PROPERTIES LABELS solver TIMEOUT 900 COST 200
                      DISCOVERY_TIMEOUT 60)

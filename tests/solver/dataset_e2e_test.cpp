@@ -18,10 +18,10 @@
 #include <string>
 #include <vector>
 
-#include "driver/dataset.hpp"
-#include "driver/dataset_runner.hpp"
-#include "driver/process.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/stages/dataset_runner.hpp"
+#include "driver/core/process.hpp"
+#include "driver/core/training_common.hpp"
 #include "learning/state_dict.h"
 
 namespace perceptfoam {

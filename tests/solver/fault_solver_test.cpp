@@ -15,11 +15,11 @@
 #include <regex>
 #include <thread>
 
-#include "driver/dataset.hpp"
-#include "driver/file_util.hpp"
-#include "driver/process.hpp"
-#include "driver/sample_file.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/core/file_util.hpp"
+#include "driver/core/process.hpp"
+#include "driver/core/sample_file.hpp"
+#include "driver/core/training_common.hpp"
 #include "solver_test_support.hpp"
 #include "tests/faults/fault_table.hpp"
 

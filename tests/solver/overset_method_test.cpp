@@ -10,9 +10,9 @@
 #include <fstream>
 #include <regex>
 
-#include "driver/case_writer.hpp"
-#include "driver/openfoam_environment.hpp"
-#include "driver/simulate.hpp"
+#include "driver/fluid/case_writer.hpp"
+#include "driver/fluid/openfoam_environment.hpp"
+#include "driver/fluid/simulate.hpp"
 #include "solver_test_support.hpp"
 
 namespace perceptfoam {

@@ -13,9 +13,9 @@
 #include <optional>
 #include <thread>
 
-#include "driver/manifest.hpp"
-#include "driver/process.hpp"
-#include "driver/training_common.hpp"
+#include "driver/core/manifest.hpp"
+#include "driver/core/process.hpp"
+#include "driver/core/training_common.hpp"
 #include "solver_test_support.hpp"
 #include "tests/driver/test_util.hpp"
 #include "tests/faults/fault_table.hpp"

@@ -11,12 +11,12 @@
 #include <sstream>
 #include <thread>
 
-#include "driver/command_file.hpp"
-#include "driver/openfoam_environment.hpp"
-#include "driver/process.hpp"
-#include "driver/sample_file.hpp"
-#include "driver/simulate.hpp"
-#include "driver/trajectory.hpp"
+#include "driver/core/command_file.hpp"
+#include "driver/fluid/openfoam_environment.hpp"
+#include "driver/core/process.hpp"
+#include "driver/core/sample_file.hpp"
+#include "driver/fluid/simulate.hpp"
+#include "driver/fluid/trajectory.hpp"
 #include "solver_test_support.hpp"
 #include "tests/faults/fault_table.hpp"
 

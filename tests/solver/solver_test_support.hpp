@@ -9,8 +9,8 @@
 #include <optional>
 #include <string>
 
-#include "driver/case_writer.hpp"
-#include "driver/config.hpp"
+#include "driver/fluid/case_writer.hpp"
+#include "driver/fluid/case_config.hpp"
 
 namespace perceptfoam::testing {
 

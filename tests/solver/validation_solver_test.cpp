@@ -6,10 +6,10 @@
 #include <cmath>
 #include <map>
 
-#include "driver/dataset.hpp"
-#include "driver/manifest.hpp"
-#include "driver/process.hpp"
-#include "driver/validation.hpp"
+#include "driver/core/dataset.hpp"
+#include "driver/core/manifest.hpp"
+#include "driver/core/process.hpp"
+#include "driver/stages/validation.hpp"
 #include "tests/driver/test_util.hpp"
 #include "tests/solver/solver_test_support.hpp"
 

@@ -1,0 +1,120 @@
+// The learning stages' subcommands: pretrain, perceive.
+#include <iostream>
+#include <memory>
+
+#include "driver/cli/commands.hpp"
+#include "driver/core/run_lock.hpp"
+#include "driver/stages/perceive.hpp"
+#include "driver/stages/pretrain.hpp"
+#include "driver/stages/sensitivity.hpp"
+
+namespace perceptfoam {
+
+void addPretrainCommand(CLI::App& app, const CommandLine& commandLine) {
+  struct Options {
+    PretrainOptions run;
+    bool helpConfig = false, noPlot = false;
+  };
+  auto options = std::make_shared<Options>();
+  CLI::App* command = app.add_subcommand(
+      "pretrain", "Self-supervised pretraining of the perception network (SPEC 4), resumable");
+  command->add_option("--data", options->run.data, "Training data set (e.g. DIR/train.h5)");
+  command->add_option("--out", options->run.out, "Run folder (encoder.json, loss.jsonl, ...)");
+  command
+      ->add_option("--config", options->run.configPath,
+                   "JSON config (every field optional; see --help-config)")
+      ->check(CLI::ExistingFile);
+  command->add_flag("--resume", options->run.resume,
+                    "Continue from RUN/checkpoint.json (same results as an uninterrupted run)");
+  command->add_flag("--no-plot", options->noPlot, "Do not make loss.png");
+  command->add_option("--stop-after-step", options->run.stopAfterStep,
+                      "Testing aid: stop after this step as if killed");
+  command->add_flag("--help-config", options->helpConfig,
+                    "Print every config field with its default and allowed range");
+  command->callback([options, commandLine]() {
+    if (options->helpConfig) {
+      std::cout << pretrainConfigFieldTable();
+      return;
+    }
+    if (options->run.data.empty()) throw std::runtime_error("pretrain: --data FILE is required");
+    if (options->run.out.empty()) throw std::runtime_error("pretrain: --out RUN is required");
+    options->run.commandLine = commandLine;
+    options->run.plot = !options->noPlot;
+    const RunLock lock(options->run.out, commandLine);  // one pretrain per RUN folder
+    runPretrain(options->run);
+  });
+}
+
+void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
+  struct Options {
+    PerceiveOptions run;
+    int seeds = 0;
+    bool helpConfig = false, noPlot = false;
+  };
+  auto options = std::make_shared<Options>();
+  CLI::App* command = app.add_subcommand(
+      "perceive", "Obstacle perception (SPEC 5): pretrained vs baseline agents on the test sets");
+  command->add_option("--train", options->run.train, "Labelled training data set (DIR/train.h5)");
+  command->add_option("--test", options->run.tests, "Test data sets (DIR/test1.h5 ...)")
+      ->expected(1, -1);
+  command->add_option("--pretrained", options->run.pretrained,
+                      "Weights file of `driver pretrain` (RUN/encoder.json); without it only the "
+                      "baseline is trained");
+  command->add_option("--out", options->run.out, "Run folder (log.jsonl, summary.json, PNGs)");
+  command
+      ->add_option("--config", options->run.configPath,
+                   "JSON config (every field optional; see --help-config)")
+      ->check(CLI::ExistingFile);
+  command->add_option("--seeds", options->seeds, "Seeds per agent (overrides the config)")
+      ->check(CLI::Range(1, 1000));
+  command->add_flag("--no-plot", options->noPlot, "Do not make the PNG figures");
+  command->add_flag("--help-config", options->helpConfig,
+                    "Print every config field with its default and allowed range");
+  command->callback([options, commandLine]() {
+    if (options->helpConfig) {
+      std::cout << perceiveConfigFieldTable();
+      return;
+    }
+    if (options->run.train.empty()) throw std::runtime_error("perceive: --train FILE is required");
+    if (options->run.tests.empty())
+      throw std::runtime_error("perceive: --test FILE... is required");
+    if (options->run.out.empty()) throw std::runtime_error("perceive: --out RUN is required");
+    if (options->seeds > 0) options->run.seeds = options->seeds;
+    options->run.commandLine = commandLine;
+    options->run.plot = !options->noPlot;
+    const RunLock lock(options->run.out, commandLine);  // one perceive per RUN folder
+    runPerceive(options->run);
+  });
+}
+
+void addSensitivityCommand(CLI::App& app, const CommandLine& commandLine) {
+  struct Options {
+    SensitivityOptions run;
+    std::vector<std::string> models;
+    bool noPlot = false;
+  };
+  auto options = std::make_shared<Options>();
+  CLI::App* command = app.add_subcommand(
+      "sensitivity", "Sensitivity of h_t to each pressure tap (SPEC 7): CSV, JSON, heat-map PNG");
+  command
+      ->add_option("--model", options->models,
+                   "LABEL=FILE (weights of pretrain/perceive/rl) or LABEL=random:SEED")
+      ->expected(1, -1)
+      ->required();
+  command->add_option("--data", options->run.data, "Data set (e.g. DIR/test1.h5)")->required();
+  command->add_option("--out", options->run.out, "Output folder")->required();
+  command->add_option("--window", options->run.window, "Frames per window (default 100)");
+  command->add_option("--windows", options->run.windows,
+                      "Windows, evenly spaced over the set (default 200)");
+  command->add_flag("--no-plot", options->noPlot, "Do not make sensitivity.png");
+  command->callback([options, commandLine]() {
+    for (const std::string& m : options->models)
+      options->run.models.push_back(parseSensitivityModel(m));
+    options->run.commandLine = commandLine;
+    options->run.plot = !options->noPlot;
+    const RunLock lock(options->run.out, commandLine);  // one sensitivity per output folder
+    runSensitivity(options->run);
+  });
+}
+
+}  // namespace perceptfoam

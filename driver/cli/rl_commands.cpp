@@ -1,0 +1,75 @@
+// `driver rl`: PPO drag reduction (SPEC section 6); see rl.hpp.
+#include <iostream>
+#include <memory>
+
+#include "driver/cli/commands.hpp"
+#include "driver/stages/rl.hpp"
+
+namespace perceptfoam {
+
+void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
+  struct Options {
+    RlOptions run;
+    bool helpConfig = false, noPlot = false;
+    std::string executor = "local";
+  };
+  auto options = std::make_shared<Options>();
+  CLI::App* command = app.add_subcommand(
+      "rl",
+      "Drag reduction by PPO: pretrained / baseline agents, random / stationary references, "
+      "resumable");
+  command->add_option("--out", options->run.out, "Output folder (one sub-folder per run)");
+  command->add_option(
+      "--preset", options->run.preset,
+      "reduced (default), paper (paperCoarse mesh), paperSmall (the paper's numbers on the small "
+      "mesh: the campaign), tiny (CI)");
+  command
+      ->add_option("--config", options->run.configPath,
+                   "JSON overriding the preset's fields (see --help-config)")
+      ->check(CLI::ExistingFile);
+  command
+      ->add_option("--encoder", options->run.encoders,
+                   "pretrained, baseline, random (uniform random actions) and/or stationary "
+                   "(held on the centreline): the last two are references; default pretrained")
+      ->expected(1, -1);
+  command->add_option("--weights", options->run.weights,
+                      "Encoder weights of `driver pretrain` (RUN/encoder.json)");
+  command->add_option("--episodes", options->run.episodes, "Episodes per run (overrides config)")
+      ->check(CLI::Range(1, 100000));
+  command->add_option("--seed", options->run.seed, "First seed (overrides config)");
+  command->add_option("--repeats", options->run.repeats, "Runs per encoder, seeds seed, seed+1, ..")
+      ->check(CLI::Range(1, 1000));
+  command
+      ->add_option("--envs", options->run.envs,
+                   "Environments side by side per run (one serial solver per core); their "
+                   "episodes are merged into one update")
+      ->check(CLI::Range(1, 64));
+  command->add_flag("--resume", options->run.resume, "Continue runs from their checkpoints");
+  command->add_option("--environment", options->run.environment,
+                      "openfoam (default) or synthetic (a cheap drag landscape for checks)");
+  command
+      ->add_option("--stall-timeout", options->run.stallTimeout,
+                   "Wall seconds without a new sample before a solver counts as hung")
+      ->check(CLI::PositiveNumber);
+  command->add_option("--executor", options->executor,
+                      "Where the solvers run: local (default), slurm (one job per environment), "
+                      "or a JSON file of an executor section (docs/cluster.md)");
+  command->add_option("--stop-after-episode", options->run.stopAfterEpisode,
+                      "Testing aid: stop after this episode as if killed");
+  command->add_flag("--no-plot", options->noPlot, "Do not make the figures");
+  command->add_flag("--help-config", options->helpConfig,
+                    "Print every config field with its default and allowed range");
+  command->callback([options, command, commandLine]() {
+    if (options->helpConfig) {
+      std::cout << rlConfigFieldTable();
+      return;
+    }
+    options->run.seedGiven = command->count("--seed") > 0;
+    options->run.commandLine = commandLine;
+    options->run.plot = !options->noPlot;
+    options->run.executor = executorFromOption(options->executor);
+    runRl(options->run);
+  });
+}
+
+}  // namespace perceptfoam

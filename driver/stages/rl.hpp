@@ -1,0 +1,129 @@
+// `driver rl`: drag reduction by PPO (SPEC section 6) on the fluid environment.
+//
+// The agent moves through the Karman street behind a fixed obstacle. One action = (a_pos, a_vel):
+// the next position, on the other side of the centreline (y' = -sign(y) |a_pos|), reached at mean
+// speed a_vel along a half-cosine, taking at least minMoveTime; the reward is minus the agent's
+// mean Cd over the move. An episode is `actionsPerEpisode` actions of one continuing simulation
+// started from developed flow (a state made once per output folder and reused by every run);
+// each episode ends with a saved solver state and a checkpoint, so a run killed anywhere resumes
+// (--resume) with the same learning curve as an uninterrupted one.
+//
+// Encoders: "pretrained" (perception layers of both networks from a `driver pretrain` file),
+// "baseline" (random initialisation, same seed policy), "random" (uniformly random actions: the
+// reference whose mean Cd is the number to beat). OUT/<encoder>-seed<S>/ receives
+//   log.jsonl         one line per episode (actions, rewards, mean Cd, losses, KL, clip fraction,
+//                     std, wall and learner seconds)
+//   trajectory.jsonl  per episode: time, agent y and Cd of every sample
+//   checkpoint.json   (+ checkpoint.prev.json) networks, optimisers, generators, env states
+//   policy.json, value.json  final networks (PyTorch-compatible state dicts)
+//   snapshots/episode<k>[-env<i>]/  the flow at the end of episode k (a standalone case: system,
+//                     constant, the time folder) and taps.json, the last window of tap pressures
+//   manifest.json     config, seed, versions, git revision
+//   env<i>/           the case folder of environment i
+// and OUT/ itself summary.json and rl.png (learning curves), trajectories.png (tools/plot_rl.py).
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "driver/core/environment.hpp"
+#include "driver/core/executor.hpp"
+#include "learning/ppo.h"
+
+namespace perceptfoam {
+
+// ---- The action mapping (SPEC section 6 choices) ----
+struct ActionBounds {
+  double posMax = 1.0;  // |a_pos| <= posMax
+  double velMin = 0.2, velMax = 0.4;
+  double minMoveTime = 1.0;
+};
+struct PhysicalAction {
+  double aPos = 0, aVel = 0;
+};
+// A policy output x in [-1, 1]^2 (clipped first) -> a_pos = x_0, a_vel linear in x_1 over
+// [velMin, velMax].
+PhysicalAction physicalAction(double x0, double x1, const ActionBounds& bounds);
+// The move that executes `action` from agent position y: to |y'| = posMax (a_pos + 1) / 2 (a_pos
+// = -1 the centreline, +1 posMax out; monotone, so the policy's sign is never thrown away) on
+// the side opposite y (from y = 0: the +y side), at mean speed a_vel, taking at least
+// minMoveTime.
+AgentMove agentMove(const PhysicalAction& action, double y, const ActionBounds& bounds);
+
+// ---- Configuration ----
+struct RlConfig {
+  std::string mesh = "small";  // mesh preset of the cases
+  double Re = 100;
+  int episodes = 100;
+  int actionsPerEpisode = 10;
+  int window = 100;  // frames of pressure in a state (100 = 10 units)
+  // Simulated units before the first episode: the held agent's Cd still drifts after 60 (0.638
+  // over t 40-60, 0.593 over t 140-160, data/reduced/test4.h5), hence 150.
+  double developTime = 150;
+  ActionBounds bounds;
+  double stdStart = 0.5, stdEnd = 0.05;  // action std in policy units ([-1, 1] per dimension)
+  int stdEpisodes = 100;                 // episodes over which the std falls
+  std::string stdSchedule = "exponential";
+  // PPO's hyper-parameters, documented once in learning/ppo.h; their config fields keep the
+  // names of the paper's table (gamma, gaeLambda, clip, ppoEpochs, minibatch, policyLr, ...).
+  learning::PpoHyperParameters ppo;
+  // Rewards minus the mean reward of every action so far (this episode's included) before GAE:
+  // returns of a continuing task at gamma 0.99 are ~100x a reward, far from a fresh value net,
+  // and without centring the advantages rank the steps of an episode, not its actions.
+  bool centreRewards = true;
+  int maxRetries = 2;  // redos of an episode whose solver failed, before giving up
+  // Episodes whose final flow is kept in RUN/snapshots/ for figures (empty: the first and last).
+  std::vector<int> snapshotEpisodes;
+  std::uint64_t seed = 0;
+
+  nlohmann::json toJson() const;
+};
+
+// Named configurations: paper (100 episodes of 10 actions, paperCoarse mesh), paperSmall (the
+// same numbers on the small mesh: the campaign), reduced (the small mesh, fewer and shorter
+// episodes, 10x / 3x the paper's rates: the landed runs of before the learning-signal fix), tiny
+// (CI).
+RlConfig rlPreset(const std::string& name);
+// Fields of `j` override those of `base`; errors name `source`, the field and its range.
+RlConfig parseRlConfig(const nlohmann::json& j, const std::string& source, RlConfig base = {});
+std::string rlConfigFieldTable();
+
+struct RlOptions {
+  std::string out;
+  std::string preset = "reduced";
+  std::string configPath;             // JSON overriding the preset's fields
+  std::vector<std::string> encoders;  // pretrained, baseline, random
+  std::string weights;                // encoder file of `driver pretrain` (pretrained)
+  int episodes = 0;                   // > 0 overrides the config
+  std::uint64_t seed = 0;             // first seed
+  bool seedGiven = false;
+  int repeats = 1;  // seeds seed .. seed + repeats - 1
+  int envs = 1;     // environments side by side per run
+  bool resume = false;
+  std::string environment = "openfoam";  // openfoam | synthetic
+  double stallTimeout = 600;
+  ExecutorConfig executor;  // where the solvers run: local processes or one SLURM job each
+  bool plot = true;
+  int stopAfterEpisode = 0;  // testing aid: stop as if killed after this episode
+  std::vector<std::string> commandLine;
+  std::ostream* progress = nullptr;  // nullptr: std::cerr
+};
+
+struct RlRunResult {
+  std::string encoder;
+  std::uint64_t seed = 0;
+  std::vector<double> meanCd;  // per episode
+  double wallSeconds = 0, learnerSeconds = 0;
+};
+
+struct RlResult {
+  std::vector<RlRunResult> runs;
+  nlohmann::json summary;
+};
+
+RlResult runRl(const RlOptions& options);
+
+}  // namespace perceptfoam

@@ -1,0 +1,566 @@
+#include "driver/stages/validation.hpp"
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <future>
+#include <iostream>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "driver/core/dataset.hpp"
+#include "driver/core/manifest.hpp"
+#include "driver/core/numbers.hpp"
+#include "driver/core/process.hpp"
+#include "driver/core/sample_file.hpp"
+#include "driver/fluid/case_writer.hpp"
+#include "driver/fluid/openfoam_environment.hpp"
+#include "driver/fluid/simulate.hpp"
+
+namespace perceptfoam {
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kOscillationAmplitude = 0.14;  // D, SPEC section 8
+
+const std::vector<std::string>& allCaseNames() {
+  static const std::vector<std::string> names = {"cylinder80", "cylinder100", "cylinder150",
+                                                 "oscillating", "convergence"};
+  return names;
+}
+
+std::string fixed(double value, int digits) {
+  if (!std::isfinite(value)) return "-";
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", digits, value);
+  return text;
+}
+
+// Up to `digits` significant digits: dt 0.0111111 rather than 0.011111111111111112.
+std::string significant(double value, int digits) {
+  if (!std::isfinite(value)) return "-";
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*g", digits, value);
+  return text;
+}
+
+std::string percent(std::optional<double> value) {
+  if (!value || !std::isfinite(*value)) return "-";
+  char text[64];
+  std::snprintf(text, sizeof text, "%+.1f%%", 100 * *value);
+  return text;
+}
+
+nlohmann::json optionalJson(std::optional<double> value) {
+  return value && std::isfinite(*value) ? nlohmann::json(*value) : nlohmann::json();
+}
+
+nlohmann::json finiteJson(double value) {
+  return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json();
+}
+
+// Solver wall time of a case from CASE/progress.jsonl: each run of `simulate` starts its wall
+// clock at 0, so the total is the sum of the last value of every run.
+double solverWallSeconds(const fs::path& caseDir) {
+  std::ifstream in(caseDir / "progress.jsonl");
+  double total = 0, last = 0;
+  std::string line;
+  while (std::getline(in, line)) {
+    try {
+      const double wall = nlohmann::json::parse(line).at("wallSeconds").get<double>();
+      if (wall < last) total += last;
+      last = wall;
+    } catch (const std::exception&) {
+      // a line cut off by a kill: skip it
+    }
+  }
+  return total + last;
+}
+
+}  // namespace
+
+void prepareValidationCase(const fs::path& caseDir, const CaseConfig& config,
+                           const CaseWriterOptions& writerOptions) {
+  const nlohmann::json wanted = toJson(config);
+  if (fs::exists(caseDir / "perceptfoam.json")) {
+    // A case made before solver.ddtScheme existed reads as Euler, which it ran.
+    const nlohmann::json existingConfig = toJson(readCaseConfig(caseDir));
+    // A longer --duration runs the same case on (its wake may not have settled yet); the case
+    // keeps its restart interval.
+    nlohmann::json sameLength = wanted;
+    sameLength["endTime"] = existingConfig.at("endTime");
+    sameLength["writeInterval"] = existingConfig.at("writeInterval");
+    const double existingEnd = existingConfig.at("endTime").get<double>();
+    if (existingConfig != sameLength || config.endTime < existingEnd - 1e-9) {
+      throw std::runtime_error(
+          caseDir.string() +
+          " holds a case with another config (other --preset, a shorter --duration, "
+          "--max-courant, --ddt-scheme or oscillation frequency?); remove it or choose another "
+          "--out "
+          "(existing: " +
+          existingConfig.dump() + ")");
+    }
+    if (config.endTime > existingEnd + 1e-9) {
+      std::cerr << "validate: extending " << caseDir.string()
+                << " from t = " << formatNumber(existingEnd) << " to "
+                << formatNumber(config.endTime) << std::endl;
+      extendCase(caseDir, config.endTime);
+    }
+  } else {
+    writeCase(config, caseDir, writerOptions);
+  }
+}
+
+namespace {
+
+struct Job {
+  std::string name;  // folder under OUT
+  std::string kind;  // cylinder80, ..., oscillating, convergence
+  std::string description;
+  nlohmann::json config;  // case config (oscillating: frequency added when known)
+};
+
+ValidationCaseResult runJob(const Job& job, const ValidationOptions& options, double transient) {
+  const CaseConfig config = parseCaseConfig(job.config, "validate " + job.name);
+  const fs::path caseDir = options.outDir / job.name;
+  prepareValidationCase(caseDir, config, defaultCaseWriterOptions());
+  SimulateOptions simulate;
+  simulate.label = job.name;
+  simulate.run.stallTimeout = options.stallTimeout;
+  simulate.run.executor = options.executor;
+  simulate.commandLine = options.commandLine;
+  simulateCase(caseDir, simulate);
+
+  const DataSet data = readDataSet((caseDir / "samples.h5").string());
+  const nlohmann::json description = readJsonFile((caseDir / "perceptfoam.json").string());
+  ValidationCaseResult result;
+  result.name = job.name;
+  result.description = job.description;
+  result.preset = config.preset;
+  result.Re = config.Re;
+  result.cells = description.at("derived").at("cells").get<long>();
+  result.deltaT = description.at("derived").at("deltaT").get<double>();
+  result.ddtScheme = config.solver.ddtScheme;
+  result.duration = data.size() ? data.time.back() : 0.0;
+  result.wallSeconds = solverWallSeconds(caseDir);
+  result.body = config.geometry == "twoCylinder" ? "agent (downstream)" : "cylinder";
+  result.stats = wakeStatistics(data.time, data.agentCd, data.agentCl, transient);
+  result.quantities = referenceQuantities(job.kind, result.stats);
+  if (job.kind == "oscillating") {
+    result.extra = {
+        {"motion",
+         "x = A sin(2 pi f t) by the plugin's commandedMotion along (1 0 0) "
+         "(commands/obstacleInline.txt), added to the y start-up kick by OpenFOAM's multiMotion"},
+        {"amplitude", config.obstacle.inlineAmplitude},
+        {"frequency", config.obstacle.inlineFrequency}};
+  }
+  writeJsonAtomically((caseDir / "validation-stats.json").string(), toJson(result.stats));
+  std::cerr << "validate: " << job.name << ": mean Cd " << fixed(result.stats.cdMean, 4)
+            << ", Cl amplitude " << fixed(result.stats.clAmplitude, 4) << ", St "
+            << fixed(result.stats.strouhal, 4) << " over " << result.stats.periods << " periods"
+            << std::endl;
+  return result;
+}
+
+std::vector<std::string> convergencePresets(const ValidationOptions& options) {
+  if (!options.convergencePresets.empty()) {
+    if (options.convergencePresets.size() != 2) {
+      throw ConfigError("validate: --convergence-presets needs exactly two presets (coarse,fine)");
+    }
+    for (const std::string& p : options.convergencePresets) meshPreset(p);
+    if (options.convergencePresets[0] == options.convergencePresets[1]) {
+      throw ConfigError("validate: --convergence-presets must name two different presets");
+    }
+    return options.convergencePresets;
+  }
+  const std::vector<MeshPreset>& presets = meshPresets();
+  for (std::size_t i = 0; i < presets.size(); ++i) {
+    if (presets[i].name == options.preset) {
+      if (i + 1 < presets.size()) return {presets[i].name, presets[i + 1].name};
+      return {presets[i - 1].name, presets[i].name};
+    }
+  }
+  meshPreset(options.preset);  // throws naming the allowed presets
+  return {};
+}
+
+}  // namespace
+
+nlohmann::json validationCaseConfig(const ValidationOptions& options, const std::string& preset,
+                                    const std::string& geometry, double Re) {
+  nlohmann::json config = {
+      {"preset", preset},
+      {"geometry", geometry},
+      {"Re", Re},
+      {"endTime", options.duration},
+      {"writeInterval", options.restartInterval.value_or(std::min(10.0, options.duration))},
+      {"obstacle", {{"mode", "fixed"}}}};
+  // Only when asked for, so that a default suite's case configs stay those of earlier runs.
+  if (options.maxCourant) config["maxCourant"] = *options.maxCourant;
+  if (options.ddtScheme) config["solver"] = {{"ddtScheme", *options.ddtScheme}};
+  return config;
+}
+
+WakeStatistics caseWakeStatistics(const fs::path& caseDir, double from, double to) {
+  const fs::path samplesDir = caseDir / "postProcessing" / SolverRunOptions{}.sampleFunction;
+  const MergedSamples merged = readMergedSamples(samplesDir.string());
+  std::vector<double> t, cd, cl;
+  for (const Sample& s : merged.samples) {
+    if (to > 0 && s.time > to + 1e-9) break;
+    t.push_back(s.time);
+    cd.push_back(s.agentCd);
+    cl.push_back(s.agentCl);
+  }
+  if (t.empty()) throw std::runtime_error(samplesDir.string() + ": no samples (has the case run?)");
+  if (!(from < t.back())) {
+    throw std::runtime_error(caseDir.string() + ": --from " + formatNumber(from) +
+                             " is not before the last sample used, t = " + formatNumber(t.back()));
+  }
+  return wakeStatistics(t, cd, cl, from);
+}
+
+std::optional<double> ValidationQuantity::relativeError() const {
+  if (!paper || !std::isfinite(measured)) return std::nullopt;
+  return (measured - *paper) / *paper;
+}
+
+std::optional<bool> ValidationQuantity::meetsTarget() const {
+  const std::optional<double> error = relativeError();
+  if (!error || !tolerance) return std::nullopt;
+  return std::fabs(*error) <= *tolerance;
+}
+
+std::vector<ValidationQuantity> referenceQuantities(const std::string& caseName,
+                                                    const WakeStatistics& s) {
+  const std::string williamson = "Williamson ";
+  if (caseName == "cylinder100") {
+    return {{"mean Cd", s.cdMean, 1.342, "1.383, 1.350, 1.400, 1.420", 0.03},
+            {"Cl amplitude", s.clAmplitude, 0.344, "0.350, 0.339, 0.340, 0.290", 0.10},
+            {"St", s.strouhal, 0.167, williamson + "0.166", 0.03}};
+  }
+  if (caseName == "cylinder80") {
+    return {{"mean Cd", s.cdMean, std::nullopt, "", std::nullopt},
+            {"Cl amplitude", s.clAmplitude, std::nullopt, "", std::nullopt},
+            {"St", s.strouhal, 0.153, williamson + "0.15", 0.03}};
+  }
+  if (caseName == "cylinder150") {
+    return {{"mean Cd", s.cdMean, std::nullopt, "", std::nullopt},
+            {"Cl amplitude", s.clAmplitude, std::nullopt, "", std::nullopt},
+            {"St", s.strouhal, 0.183, williamson + "0.183", 0.03}};
+  }
+  if (caseName == "oscillating") {
+    return {{"Cl amplitude", s.clAmplitude, 0.91, "0.97 (Su), 0.95 (Hurlbut)", 0.10},
+            {"mean Cd", s.cdMean, 1.71, "1.70 (Su), 1.68 (Hurlbut)", 0.05},
+            {"St (lift)", s.strouhal, std::nullopt, "", std::nullopt}};
+  }
+  if (caseName == "convergence") {
+    return {{"mean Cd", s.cdMean, std::nullopt, "", std::nullopt},
+            {"Cl amplitude", s.clAmplitude, std::nullopt, "", std::nullopt},
+            {"St", s.strouhal, std::nullopt, "", std::nullopt}};
+  }
+  throw ConfigError("validate: unknown case '" + caseName + "'");
+}
+
+std::string validationTableMarkdown(const ValidationReport& report) {
+  std::string md =
+      "| case | preset | cells | dt | run (transient) | periods | wall s (per unit) | quantity | "
+      "measured | paper | literature | vs paper | target | met |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const ValidationCaseResult& c : report.cases) {
+    const double perUnit = c.duration > 0 ? c.wallSeconds / c.duration : kNaN;
+    const std::string head = "| " + c.name + " | " + c.preset + " | " + std::to_string(c.cells) +
+                             " | " + significant(c.deltaT, 6) +
+                             (c.ddtScheme == "Euler" ? "" : " " + c.ddtScheme) + " | " +
+                             fixed(c.duration, 1) + " (" + fixed(c.stats.transient, 1) + ") | " +
+                             std::to_string(c.stats.periods) + " | " + fixed(c.wallSeconds, 0) +
+                             " (" + fixed(perUnit, 1) + ") | ";
+    for (const ValidationQuantity& q : c.quantities) {
+      const std::optional<bool> met = q.meetsTarget();
+      md += head + q.name + " | " + fixed(q.measured, 4) + " | " +
+            (q.paper ? fixed(*q.paper, 3) : "-") + " | " +
+            (q.literature.empty() ? "-" : q.literature) + " | " + percent(q.relativeError()) +
+            " | " + (q.tolerance ? "±" + fixed(100 * *q.tolerance, 0) + "%" : "-") + " | " +
+            (met ? (*met ? "yes" : "no") : "-") + " |\n";
+    }
+  }
+  if (report.convergence) {
+    const ConvergenceSummary& v = *report.convergence;
+    md += "\nMesh convergence (agent cylinder, two fixed cylinders 6 D apart): mean Cd " +
+          fixed(v.coarseCd, 4) + " (" + v.coarsePreset + ") vs " + fixed(v.fineCd, 4) + " (" +
+          v.finePreset + "), " + percent(v.relativeDifferenceCd()) + "; Cl amplitude " +
+          fixed(v.coarseCl, 4) + " vs " + fixed(v.fineCl, 4) + ", " +
+          percent(v.relativeDifferenceCl()) + " (relative to " + v.finePreset + ").\n";
+  }
+  md +=
+      "\nMean Cd and the Cl amplitude (mean over periods of (max - min) / 2) are taken over whole "
+      "lift periods (Cl up-crossing to up-crossing) after the transient; St = f D / U from the FFT "
+      "peak of Cl (Hann window, 8x zero padding, parabolic interpolation), the up-crossing "
+      "frequency as a cross-check (in the JSON). Wall time: the solver's, all runs of the case.\n";
+  return md;
+}
+
+nlohmann::json validationTableJson(const ValidationReport& report) {
+  nlohmann::json cases = nlohmann::json::array();
+  for (const ValidationCaseResult& c : report.cases) {
+    nlohmann::json quantities = nlohmann::json::array();
+    for (const ValidationQuantity& q : c.quantities) {
+      const std::optional<bool> met = q.meetsTarget();
+      quantities.push_back({{"name", q.name},
+                            {"measured", finiteJson(q.measured)},
+                            {"paper", optionalJson(q.paper)},
+                            {"literature", q.literature},
+                            {"relativeError", optionalJson(q.relativeError())},
+                            {"tolerance", optionalJson(q.tolerance)},
+                            {"meetsTarget", met ? nlohmann::json(*met) : nlohmann::json()}});
+    }
+    cases.push_back({{"name", c.name},
+                     {"description", c.description},
+                     {"preset", c.preset},
+                     {"Re", c.Re},
+                     {"cells", c.cells},
+                     {"deltaT", c.deltaT},
+                     {"ddtScheme", c.ddtScheme},
+                     {"duration", c.duration},
+                     {"wallSeconds", c.wallSeconds},
+                     {"wallSecondsPerUnit", c.duration > 0 ? c.wallSeconds / c.duration : 0.0},
+                     {"body", c.body},
+                     {"statistics", toJson(c.stats)},
+                     {"quantities", quantities},
+                     {"extra", c.extra}});
+  }
+  nlohmann::json json = {
+      {"format", "perceptfoam validation v1"}, {"cases", cases}, {"manifest", report.manifest}};
+  if (report.convergence) {
+    const ConvergenceSummary& v = *report.convergence;
+    json["convergence"] = {{"coarsePreset", v.coarsePreset},
+                           {"finePreset", v.finePreset},
+                           {"coarseCdMean", finiteJson(v.coarseCd)},
+                           {"fineCdMean", finiteJson(v.fineCd)},
+                           {"coarseClAmplitude", finiteJson(v.coarseCl)},
+                           {"fineClAmplitude", finiteJson(v.fineCl)},
+                           {"relativeDifferenceCd", finiteJson(v.relativeDifferenceCd())},
+                           {"relativeDifferenceCl", finiteJson(v.relativeDifferenceCl())}};
+  }
+  return json;
+}
+
+std::vector<std::string> validationCaseNames(const std::vector<std::string>& requested) {
+  std::set<std::string> chosen;
+  for (const std::string& name : requested) {
+    if (name == "all") {
+      chosen.insert(allCaseNames().begin(), allCaseNames().end());
+      continue;
+    }
+    bool known = false;
+    for (const std::string& n : allCaseNames()) known = known || n == name;
+    if (!known) {
+      throw ConfigError("validate: unknown case '" + name +
+                        "' (allowed: cylinder80, cylinder100, cylinder150, oscillating, "
+                        "convergence, all)");
+    }
+    chosen.insert(name);
+  }
+  std::vector<std::string> ordered;  // suite order
+  for (const std::string& n : allCaseNames()) {
+    if (chosen.count(n)) ordered.push_back(n);
+  }
+  return ordered;
+}
+
+ValidationReport runValidation(const ValidationOptions& options) {
+  if (options.outDir.empty()) throw ConfigError("validate: --out DIR is required");
+  if (!(options.duration > 0)) {
+    throw ConfigError("validate: --duration must be > 0 (got " + formatNumber(options.duration) +
+                      ")");
+  }
+  const double transient = options.transient ? *options.transient : options.duration / 2;
+  if (!(transient >= 0 && transient < options.duration)) {
+    throw ConfigError("validate: --transient = " + formatNumber(transient) +
+                      " must be in [0, duration = " + formatNumber(options.duration) + ")");
+  }
+  if (options.oscillationFrequency && !(*options.oscillationFrequency > 0)) {
+    throw ConfigError("validate: --oscillation-frequency must be > 0");
+  }
+  if (options.maxCourant && !(*options.maxCourant > 0 && *options.maxCourant <= 1)) {
+    throw ConfigError("validate: --max-courant = " + formatNumber(*options.maxCourant) +
+                      " must be in (0, 1]");
+  }
+  if (options.restartInterval) {
+    // Extending a case later needs its new end on a restart time, so the first end is one too.
+    const double r = *options.restartInterval;
+    const double writes = options.duration / r;
+    if (!(r > 0 && r <= options.duration) ||
+        std::fabs(writes - std::round(writes)) > 1e-9 * writes) {
+      throw ConfigError("validate: --restart-interval = " + formatNumber(r) +
+                        " must be in (0, duration = " + formatNumber(options.duration) +
+                        "] and divide the duration");
+    }
+  }
+  // The case config's own check (its field table) names the allowed time schemes; done here, not
+  // only in the fail-early parse of the jobs below, so that the message names the option.
+  if (options.ddtScheme)
+    parseCaseConfig(validationCaseConfig(options, "small", "singleCylinder", 100),
+                    "validate --ddt-scheme");
+  meshPreset(options.preset);
+  std::vector<std::string> names = validationCaseNames(options.cases);
+  const bool wantOscillating = std::find(names.begin(), names.end(), "oscillating") != names.end();
+  const bool needCylinder100 = wantOscillating && !options.oscillationFrequency;
+  if (needCylinder100 && std::find(names.begin(), names.end(), "cylinder100") == names.end()) {
+    std::cerr << "validate: the oscillating case needs cylinder100's shedding frequency; adding "
+                 "cylinder100"
+              << std::endl;
+    names.insert(names.begin(), "cylinder100");
+  }
+
+  // The jobs, cylinder100 first (the oscillating case waits for its frequency), oscillating last.
+  std::vector<Job> jobs;
+  for (const std::string& name : names) {
+    if (name.rfind("cylinder", 0) == 0) {
+      const double Re = std::stod(name.substr(8));
+      jobs.push_back({name, name, "single fixed cylinder, Re " + formatNumber(Re),
+                      validationCaseConfig(options, options.preset, "singleCylinder", Re)});
+    } else if (name == "convergence") {
+      for (const std::string& preset : convergencePresets(options)) {
+        jobs.push_back({"convergence-" + preset, "convergence",
+                        "two fixed cylinders 6 D apart, Re 100, agent forces, preset " + preset,
+                        validationCaseConfig(options, preset, "twoCylinder", 100)});
+      }
+    }
+  }
+  std::stable_partition(jobs.begin(), jobs.end(),
+                        [](const Job& j) { return j.name == "cylinder100"; });
+  if (wantOscillating) {
+    jobs.push_back({"oscillating", "oscillating",
+                    "single cylinder, Re 100, in-line oscillation A = 0.14 D at twice the "
+                    "shedding frequency",
+                    validationCaseConfig(options, options.preset, "singleCylinder", 100)});
+  }
+  for (Job& job : jobs) parseCaseConfig(job.config, "validate " + job.name);  // fail early
+
+  fs::create_directories(options.outDir);
+  std::promise<double> sheddingPromise;
+  std::shared_future<double> sheddingFrequency = sheddingPromise.get_future().share();
+  if (options.oscillationFrequency) sheddingPromise.set_value(*options.oscillationFrequency / 2);
+  bool sheddingSet = bool(options.oscillationFrequency);
+  std::mutex mutex;
+
+  std::vector<std::optional<ValidationCaseResult>> results(jobs.size());
+  std::vector<std::string> errors(jobs.size());
+  std::atomic<std::size_t> next{0};
+  auto worker = [&]() {
+    for (std::size_t i = next++; i < jobs.size(); i = next++) {
+      Job job = jobs[i];
+      try {
+        if (job.kind == "oscillating") {
+          const double fs = sheddingFrequency.get();  // throws if cylinder100 failed
+          job.config["obstacle"]["inlineAmplitude"] = kOscillationAmplitude;
+          job.config["obstacle"]["inlineFrequency"] = 2 * fs;
+        }
+        results[i] = runJob(job, options, transient);
+        if (job.name == "cylinder100" && !options.oscillationFrequency) {
+          std::lock_guard<std::mutex> lock(mutex);
+          const double f = results[i]->stats.frequencyFft;
+          if (std::isfinite(f)) {
+            sheddingPromise.set_value(f);
+          } else {
+            sheddingPromise.set_exception(std::make_exception_ptr(std::runtime_error(
+                "cylinder100 has no whole shedding period after the transient, so the "
+                "oscillation frequency is unknown (longer --duration, or "
+                "--oscillation-frequency)")));
+          }
+          sheddingSet = true;
+        }
+      } catch (const std::exception& e) {
+        errors[i] = job.name + ": " + e.what();
+        std::cerr << "validate: " << errors[i] << std::endl;
+        if (job.name == "cylinder100") {
+          std::lock_guard<std::mutex> lock(mutex);
+          if (!sheddingSet) {
+            sheddingPromise.set_exception(std::make_exception_ptr(
+                std::runtime_error("cylinder100 failed, so the oscillation frequency is unknown")));
+            sheddingSet = true;
+          }
+        }
+      }
+    }
+  };
+  std::vector<std::thread> workers;
+  for (int j = 0; j < std::max(1, options.jobs); ++j) workers.emplace_back(worker);
+  for (std::thread& w : workers) w.join();
+
+  ValidationReport report;
+  std::map<std::string, const ValidationCaseResult*> byName;
+  for (const auto& r : results) {
+    if (r) report.cases.push_back(*r);
+  }
+  for (const ValidationCaseResult& c : report.cases) byName[c.name] = &c;
+  if (std::find(names.begin(), names.end(), "convergence") != names.end()) {
+    const std::vector<std::string> presets = convergencePresets(options);
+    const auto coarse = byName.find("convergence-" + presets[0]);
+    const auto fine = byName.find("convergence-" + presets[1]);
+    if (coarse != byName.end() && fine != byName.end()) {
+      report.convergence = ConvergenceSummary{presets[0],
+                                              presets[1],
+                                              coarse->second->stats.cdMean,
+                                              fine->second->stats.cdMean,
+                                              coarse->second->stats.clAmplitude,
+                                              fine->second->stats.clAmplitude};
+    }
+  }
+  nlohmann::json suite = {{"cases", names},
+                          {"preset", options.preset},
+                          {"duration", options.duration},
+                          {"transient", transient},
+                          {"jobs", options.jobs}};
+  if (options.oscillationFrequency) suite["oscillationFrequency"] = *options.oscillationFrequency;
+  if (options.maxCourant) suite["maxCourant"] = *options.maxCourant;
+  if (options.ddtScheme) suite["ddtScheme"] = *options.ddtScheme;
+  if (options.restartInterval) suite["restartInterval"] = *options.restartInterval;
+  report.manifest = makeManifest(suite, std::nullopt, options.commandLine);
+
+  std::string failed;
+  for (const std::string& e : errors) {
+    if (!e.empty()) failed += "\n  " + e;
+  }
+  if (report.cases.empty()) {  // keep the table of an earlier run rather than an empty one
+    throw std::runtime_error("validate: every case failed; nothing written:" + failed);
+  }
+
+  const fs::path mdFile = options.outDir / "validation.md";
+  std::ofstream(mdFile) << "# PerceptFoam solver validation (SPEC section 8)\n\n"
+                        << validationTableMarkdown(report);
+  writeJsonAtomically((options.outDir / "validation.json").string(), validationTableJson(report));
+  writeJsonAtomically((options.outDir / "manifest.json").string(), report.manifest);
+  std::cerr << "validate: wrote " << mdFile.string() << " and validation.json" << std::endl;
+
+  if (options.plots) {
+    const std::string script = std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/plot_validation.py";
+    const std::string log = (options.outDir / "plot.log").string();
+    ChildProcess plot =
+        ChildProcess::start({"/usr/bin/python3", script, options.outDir.string()}, "", {}, log);
+    const std::optional<ProcessStatus> status = plot.waitFor(600);
+    if (!status || !status->succeeded()) {
+      std::cerr << "validate: warning: " << script << " failed; figures missing (see " << log
+                << "):\n"
+                << tailOfFile(log, 10) << std::endl;
+    } else {
+      std::cerr << "validate: figures in " << (options.outDir / "figures").string() << std::endl;
+    }
+  }
+
+  if (!failed.empty()) {
+    throw std::runtime_error(
+        "validate: some cases failed (the table holds the others; run the same command again to "
+        "resume):" +
+        failed);
+  }
+  return report;
+}
+
+}  // namespace perceptfoam

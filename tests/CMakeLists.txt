@@ -12,6 +12,13 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.rl_campaign
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_campaign_test.py)
   set_tests_properties(tools.rl_campaign PROPERTIES LABELS driver)
+  # tools/compare_cases.py and tools/rl_table.py on a fabricated samples.h5 / summary.json.
+  add_test(NAME tools.compare_cases
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/compare_cases_test.py)
+  set_tests_properties(tools.compare_cases PROPERTIES LABELS driver)
+  add_test(NAME tools.rl_table
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_table_test.py)
+  set_tests_properties(tools.rl_table PROPERTIES LABELS driver)
   # docs/results.md equals what tools/make_results_doc.py writes from the committed data/ now.
   add_test(NAME tools.results_doc
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/make_results_doc_test.py)

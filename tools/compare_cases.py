@@ -7,37 +7,40 @@ unchanged case without either one's window choice in between.
 
 Windows are (from, from + k period] for k = 1, 2, ... up to the last sample both cases have, and
 each period alone; use the forcing period (1 / inline frequency) or the lift period, so that the
-large in-line swing of Cd averages out. Samples come from postProcessing/agentTaps/*/samples.dat;
-a restart's samples replace those the earlier run wrote after its start time, as in the driver.
+large in-line swing of Cd averages out. Samples come from CASE/samples.h5, which `driver
+simulate` and `driver validate` write (docs/formats.md): the driver has already merged the
+restarts there, so this script only reads the file.
 """
 import argparse
+import json
 from pathlib import Path
+
+import h5py
 
 
 def load_samples(case):
-    """{time (rounded to the 0.1 sample grid): (Cd, Cl)} of the agent (tapped) cylinder."""
-    root = Path(case) / "postProcessing" / "agentTaps"
-    starts = sorted((float(p.name), p) for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
-    if not starts:
-        raise SystemExit(f"compare_cases: {root}: no sample folders (has the case run?)")
-    samples = {}
-    for start, folder in starts:
-        for t in [t for t in samples if t > start + 1e-9]:
-            del samples[t]  # the restart from `start` replaces what an earlier run wrote after it
-        for line in open(folder / "samples.dat"):
-            if line.startswith("#"):
-                continue
-            fields = line.split()
-            samples[round(float(fields[0]), 1)] = (float(fields[3]), float(fields[4]))
-    return samples
+    """The agent (tapped) cylinder's samples of a case folder, from CASE/samples.h5:
+    ({sample index: (time, Cd, Cl)}, sample interval). The index is round(time / interval), the
+    key the driver merges restarts by, so two cases' samples pair up without float comparisons."""
+    path = Path(case) / "samples.h5"
+    if not path.is_file():
+        raise SystemExit(f"compare_cases: {path}: no such file "
+                         f"(run `driver simulate --case {case}` first)")
+    with h5py.File(path, "r") as f:
+        interval = json.loads(f.attrs["manifest"])["config"]["sampleInterval"]
+        time, cd, cl = f["time"][:], f["agent_cd"][:], f["agent_cl"][:]
+    if len(time) == 0:
+        raise SystemExit(f"compare_cases: {path}: no samples")
+    samples = {round(t / interval): (float(t), float(c), float(l)) for t, c, l in zip(time, cd, cl)}
+    return samples, interval
 
 
 def window_stats(a, b, lo, hi):
     """Samples both cases have in (lo, hi]: count, mean Cd of each, max |Cl| of each."""
-    times = [t for t in a if lo < t <= hi + 1e-9 and t in b]
-    mean = lambda s: sum(s[t][0] for t in times) / len(times)  # noqa: E731
-    peak = lambda s: max(abs(s[t][1]) for t in times)  # noqa: E731
-    return len(times), mean(a), mean(b), peak(a), peak(b)
+    common = [k for k in a if lo < a[k][0] <= hi + 1e-9 and k in b]
+    mean = lambda s: sum(s[k][1] for k in common) / len(common)  # noqa: E731
+    peak = lambda s: max(abs(s[k][2]) for k in common)  # noqa: E731
+    return len(common), mean(a), mean(b), peak(a), peak(b)
 
 
 def print_window(a, b, lo, hi, label):
@@ -47,7 +50,8 @@ def print_window(a, b, lo, hi, label):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawTextHelpFormatter)
     parser.add_argument("reference")
     parser.add_argument("changed")
     parser.add_argument("--from", dest="start", type=float, required=True, help="window start")
@@ -55,8 +59,12 @@ def main():
     args = parser.parse_args()
     if not args.period > 0:
         raise SystemExit(f"compare_cases: --period = {args.period} must be > 0")
-    a, b = load_samples(args.reference), load_samples(args.changed)
-    last = min(max(a), max(b))
+    (a, interval_a), (b, interval_b) = load_samples(args.reference), load_samples(args.changed)
+    if interval_a != interval_b:
+        # Sample k of one case would not be at the time of sample k of the other.
+        raise SystemExit(f"compare_cases: sample intervals differ ({interval_a} in "
+                         f"{args.reference}, {interval_b} in {args.changed})")
+    last = min(a[max(a)][0], b[max(b)][0])
     print(f"reference {args.reference}\nchanged   {args.changed}\ncommon last sample t = {last}")
     print("window                    samples  mean Cd ref  changed   diff    max|Cl| ref  changed")
     k = 1
@@ -67,7 +75,8 @@ def main():
             print_window(a, b, hi - args.period, hi, "  (period alone)")
         k += 1
     if k == 1:
-        raise SystemExit(f"compare_cases: no whole window between --from {args.start} and t = {last}")
+        raise SystemExit(f"compare_cases: no whole window between --from {args.start} "
+                         f"and t = {last}")
 
 
 if __name__ == "__main__":

@@ -22,12 +22,13 @@ add_library(driver_core STATIC
   core/move_command.cpp
   core/numbers.cpp
   core/signal_stats.cpp
-  core/training_common.cpp
+  core/run_files.cpp
+  core/run_folder.cpp
 )
 target_include_directories(driver_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(driver_core SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(driver_core PUBLIC nlohmann_json::nlohmann_json CLI11::CLI11 ${HDF5_C_LIBRARIES}
-                                          Threads::Threads perceptfoam_learning)
+                                          Threads::Threads)
 target_compile_definitions(driver_core PUBLIC
   PERCEPTFOAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   PERCEPTFOAM_VERSION="${PROJECT_VERSION}"
@@ -43,23 +44,30 @@ add_library(driver_fluid STATIC
   fluid/openfoam_environment.cpp
   fluid/synthetic_environment.cpp
   fluid/simulate.cpp
+  fluid/flow_factory.cpp
 )
 target_link_libraries(driver_fluid PUBLIC driver_core)
 perceptfoam_warnings(driver_fluid)
 
 # The stages: where data sets, environments and the learning module meet.
 add_library(driver_stages STATIC
+  stages/training_data.cpp
   stages/dataset_runner.cpp
   stages/validation.cpp
+  stages/validation_report.cpp
   stages/pretrain.cpp
   stages/perceive.cpp
   stages/sensitivity.cpp
+  stages/rl_config.cpp
   stages/rl.cpp
+  stages/rl_run.cpp
+  stages/rl_episode.cpp
 )
 target_link_libraries(driver_stages PUBLIC driver_fluid perceptfoam_learning)
 perceptfoam_warnings(driver_stages)
 
 add_executable(driver cli/main.cpp cli/fluid_commands.cpp cli/learning_commands.cpp
-                      cli/validate_commands.cpp cli/rl_commands.cpp)
+                      cli/validate_commands.cpp cli/rl_commands.cpp
+                      cli/config_docs_command.cpp)
 target_link_libraries(driver PRIVATE driver_stages)
 perceptfoam_warnings(driver)

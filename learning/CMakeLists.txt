@@ -14,7 +14,6 @@ add_library(perceptfoam_learning STATIC
   pretrain.cpp
   sensitivity.cpp
   state_dict.cpp
-  streaming.cpp
   threads.cpp
 )
 target_include_directories(perceptfoam_learning PUBLIC ${PROJECT_SOURCE_DIR})

@@ -38,7 +38,6 @@ class Adam {
   void step();
   void zero_grad();
 
-  size_t group_count() const { return groups_.size(); }
   double lr(size_t group) const { return groups_.at(group).lr; }
   void set_lr(size_t group, double lr) { groups_.at(group).lr = lr; }
   // All parameters of all groups, in order.

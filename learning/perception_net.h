@@ -1,4 +1,4 @@
-// The perception network of SPEC section 3, and the PyTorch twin's names for its tensors.
+// The perception network of docs/paper.md section 3, and the PyTorch twin's names for its tensors.
 //
 //   raw pressures p (taps, frames)
 //     -> standardise: (p - mean) / std        (statistics of the training set, part of the model)

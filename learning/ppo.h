@@ -1,7 +1,8 @@
-// Proximal Policy Optimisation (Schulman et al. 2017) for the drag-reduction task of SPEC
-// section 6, in one place: hyper-parameters, the action distribution, GAE, the clipped surrogate,
-// the value loss and the minibatch update. Nothing here knows about OpenFOAM: a state is a window
-// of raw pressure frames (taps, w), an action a point of [-1, 1]^2, a reward a number.
+// Proximal Policy Optimisation (Schulman et al. 2017) for the drag-reduction task of
+// docs/paper.md section 6, in one place: hyper-parameters, the action distribution, GAE, the
+// clipped surrogate, the value loss and the minibatch update. Nothing here knows about OpenFOAM: a
+// state is a window of raw pressure frames (taps, w), an action a point of [-1, 1]^2, a reward a
+// number.
 //
 //   policy network = perception layers (encoder + GRU) + one Linear "policy" head, tanh -> mean (2)
 //   value network  = its own perception layers         + one Linear "value"  head -> V (1)
@@ -168,7 +169,6 @@ class PpoAgent {
 
   PerceptionNet<float>& policy() { return *policy_; }
   PerceptionNet<float>& value_net() { return *value_; }
-  const PpoHyperParameters& hyper_parameters() const { return hp_; }
 
   // Networks and optimiser states, exactly (checkpoints resume bit-identically).
   nlohmann::json state_to_json();

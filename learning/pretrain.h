@@ -1,4 +1,4 @@
-// The self-supervised pretraining objective of SPEC section 4:
+// The self-supervised pretraining objective of docs/paper.md section 4:
 //   L = -( mean_b cos(z_{t+1}, zhat_{t+1}) + mean_b cos(z_{t+2}, zhat_{t+2}) ),
 // zhat_{t+k} = head{k}(h_t). Targets come from the online encoder through stop-gradient
 // (default, SimSiam), from the online encoder with full gradient, or from an EMA copy of the

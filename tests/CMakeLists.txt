@@ -23,6 +23,11 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.results_doc
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/make_results_doc_test.py)
   set_tests_properties(tools.results_doc PROPERTIES LABELS driver)
+  # docs/config.md equals `driver config-docs`: the reference cannot drift from the parsers.
+  add_test(NAME driver.config_docs
+           COMMAND sh -c "\"$1\" config-docs | diff -u \"$2\" - && echo docs/config.md is current"
+                   config_docs $<TARGET_FILE:driver> ${PROJECT_SOURCE_DIR}/docs/config.md)
+  set_tests_properties(driver.config_docs PROPERTIES LABELS driver)
   if(PERCEPTFOAM_BUILD_OPENFOAM_PLUGIN)
     add_subdirectory(solver)
     add_subdirectory(slurm)

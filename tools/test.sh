@@ -6,4 +6,6 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 build="${PERCEPTFOAM_BUILD_DIR:-$root/build}"
 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release -DPERCEPTFOAM_WERROR=ON >/dev/null
 cmake --build "$build" -j "$(nproc)"
+# The whole suite (no arguments, as CI runs it) must record every expected fault-table row.
+[ $# -eq 0 ] && export PERCEPTFOAM_FAULT_TABLE_COMPLETE=1
 ctest --test-dir "$build" --output-on-failure -j "$(nproc)" "$@"

@@ -4,7 +4,6 @@
 //   epoch        one pretraining epoch over 50,000 windows: ours in batches of 128 neighbouring
 //                windows (each frame encoded once per batch), libtorch batching windows the plain
 //                way; the time per batch is measured and multiplied by the 391 batches
-//   streaming    one new frame: encode, one GRU step (ms)
 // and a summary table with the ratios ours / libtorch.
 #include <benchmark/benchmark.h>
 
@@ -16,7 +15,6 @@
 #include "benchmarks/learning/bench_common.h"
 #include "learning/adam.h"
 #include "learning/pretrain.h"
-#include "learning/streaming.h"
 #include "learning/threads.h"
 
 namespace bench {
@@ -109,23 +107,6 @@ void BM_OursEpochBatch(benchmark::State& state) {
   bench::results()[key("epoch", 0, threads)] = per_batch * batches;
 }
 
-void BM_OursStreamingStep(benchmark::State& state) {
-  const int threads = static_cast<int>(state.range(0));
-  learning::set_num_threads(threads);
-  const learning::PerceptionNet<float> net(learning::PerceptionConfig{}, 1);
-  learning::StreamingPerception<float> stream(net, bench::kWindow);
-  learning::Vec<float> frame = bench::series().col(0);
-  long t = 0;
-  double seconds = 0;
-  for (auto _ : state) {
-    frame = bench::series().col(t++ % 1000);
-    const auto t0 = Clock::now();
-    benchmark::DoNotOptimize(stream.push(frame).data());
-    seconds += std::chrono::duration<double>(Clock::now() - t0).count();
-  }
-  bench::results()[key("stream", 0, threads)] = seconds / static_cast<double>(state.iterations());
-}
-
 BENCHMARK(BM_OursTrainStep)
     ->ArgsProduct({{32, 128}, {1, 2}})
     ->Unit(benchmark::kMillisecond)
@@ -137,7 +118,6 @@ BENCHMARK(BM_OursEpochBatch)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MinTime(2.0);
-BENCHMARK(BM_OursStreamingStep)->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 double get(const std::string& k) {
   auto it = bench::results().find(k);
@@ -160,9 +140,6 @@ void print_summary() {
     const std::string e = "/epoch/t" + std::to_string(t);
     std::printf("%-34s %8d %12.1f %12.1f %10.2f\n", "epoch of 50,000 windows (s)", t,
                 get("ours" + e), get("torch" + e), get("torch" + e) / get("ours" + e));
-    const std::string s = "/stream/t" + std::to_string(t);
-    std::printf("%-34s %8d %12.4f %12.4f %10.2f\n", "streaming step (ms)", t, 1e3 * get("ours" + s),
-                1e3 * get("torch" + s), get("torch" + s) / get("ours" + s));
   }
   std::printf(
       "ratio = ours / libtorch in throughput (libtorch time / our time): > 1 means faster.\n");

@@ -96,31 +96,10 @@ void BM_TorchTrainStep(benchmark::State& state) {
         per_step * ((bench::kEpochWindows + bench::kEpochBatch - 1) / bench::kEpochBatch);
 }
 
-void BM_TorchStreamingStep(benchmark::State& state) {
-  const int threads = static_cast<int>(state.range(0));
-  torch::set_num_threads(threads);
-  torch::manual_seed(1);
-  PerceptionNet net;
-  torch::InferenceMode guard;
-  torch::Tensor h = torch::zeros({1, 1, 64});
-  long t = 0;
-  double seconds = 0;
-  for (auto _ : state) {
-    const torch::Tensor frame = series_tensor().select(0, t++ % 1000).view({1, 1, 200});
-    const auto t0 = Clock::now();
-    const torch::Tensor z = net->encoder->forward(frame).view({1, 1, 50});
-    h = std::get<1>(net->gru->forward(z, h));
-    benchmark::DoNotOptimize(h.data_ptr<float>());
-    seconds += std::chrono::duration<double>(Clock::now() - t0).count();
-  }
-  bench::results()[key("stream", 0, threads)] = seconds / static_cast<double>(state.iterations());
-}
-
 BENCHMARK(BM_TorchTrainStep)
     ->ArgsProduct({{32, 128}, {1, 2}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MinTime(2.0);
-BENCHMARK(BM_TorchStreamingStep)->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 }  // namespace

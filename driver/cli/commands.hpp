@@ -21,5 +21,6 @@ void addPretrainCommand(CLI::App& app, const CommandLine& commandLine);
 void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine);
 void addRlCommand(CLI::App& app, const CommandLine& commandLine);
 void addSensitivityCommand(CLI::App& app, const CommandLine& commandLine);
+void addConfigDocsCommand(CLI::App& app);
 
 }  // namespace perceptfoam

@@ -17,7 +17,8 @@ void addPretrainCommand(CLI::App& app, const CommandLine& commandLine) {
   };
   auto options = std::make_shared<Options>();
   CLI::App* command = app.add_subcommand(
-      "pretrain", "Self-supervised pretraining of the perception network (SPEC 4), resumable");
+      "pretrain",
+      "Self-supervised pretraining of the perception network (docs/paper.md section 4), resumable");
   command->add_option("--data", options->run.data, "Training data set (e.g. DIR/train.h5)");
   command->add_option("--out", options->run.out, "Run folder (encoder.json, loss.jsonl, ...)");
   command
@@ -33,7 +34,7 @@ void addPretrainCommand(CLI::App& app, const CommandLine& commandLine) {
                     "Print every config field with its default and allowed range");
   command->callback([options, commandLine]() {
     if (options->helpConfig) {
-      std::cout << pretrainConfigFieldTable();
+      std::cout << pretrainConfigSchema().helpText();
       return;
     }
     if (options->run.data.empty()) throw std::runtime_error("pretrain: --data FILE is required");
@@ -52,8 +53,9 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
     bool helpConfig = false, noPlot = false;
   };
   auto options = std::make_shared<Options>();
-  CLI::App* command = app.add_subcommand(
-      "perceive", "Obstacle perception (SPEC 5): pretrained vs baseline agents on the test sets");
+  CLI::App* command = app.add_subcommand("perceive",
+                                         "Obstacle perception (docs/paper.md section 5): "
+                                         "pretrained vs baseline agents on the test sets");
   command->add_option("--train", options->run.train, "Labelled training data set (DIR/train.h5)");
   command->add_option("--test", options->run.tests, "Test data sets (DIR/test1.h5 ...)")
       ->expected(1, -1);
@@ -72,7 +74,7 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
                     "Print every config field with its default and allowed range");
   command->callback([options, commandLine]() {
     if (options->helpConfig) {
-      std::cout << perceiveConfigFieldTable();
+      std::cout << perceiveConfigSchema().helpText();
       return;
     }
     if (options->run.train.empty()) throw std::runtime_error("perceive: --train FILE is required");
@@ -95,7 +97,8 @@ void addSensitivityCommand(CLI::App& app, const CommandLine& commandLine) {
   };
   auto options = std::make_shared<Options>();
   CLI::App* command = app.add_subcommand(
-      "sensitivity", "Sensitivity of h_t to each pressure tap (SPEC 7): CSV, JSON, heat-map PNG");
+      "sensitivity",
+      "Sensitivity of h_t to each pressure tap (docs/paper.md section 7): CSV, JSON, heat-map PNG");
   command
       ->add_option("--model", options->models,
                    "LABEL=FILE (weights of pretrain/perceive/rl) or LABEL=random:SEED")

@@ -1,4 +1,4 @@
-// `driver rl`: PPO drag reduction (SPEC section 6); see rl.hpp.
+// `driver rl`: PPO drag reduction (docs/paper.md section 6); see rl.hpp.
 #include <iostream>
 #include <memory>
 
@@ -61,7 +61,7 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
                     "Print every config field with its default and allowed range");
   command->callback([options, command, commandLine]() {
     if (options->helpConfig) {
-      std::cout << rlConfigFieldTable();
+      std::cout << rlConfigSchema().helpText();
       return;
     }
     options->run.seedGiven = command->count("--seed") > 0;

@@ -1,5 +1,5 @@
-// The solver validation subcommands: validate (SPEC section 8, see validation.hpp) and wake-stats
-// (the same estimators on one case folder, finished or still running).
+// The solver validation subcommands: validate (docs/paper.md section 8, see validation.hpp) and
+// wake-stats (the same estimators on one case folder, finished or still running).
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -24,10 +24,11 @@ void addValidateCommand(CLI::App& app, const CommandLine& commandLine) {
   auto options = std::make_shared<Options>();
   ValidationOptions& v = options->validation;
   v.cases = {"all"};
-  CLI::App* command = app.add_subcommand(
-      "validate",
-      "Solver validation suite (SPEC section 8): single cylinder at Re 80/100/150, in-line "
-      "oscillating cylinder, mesh convergence; table + figures, resumable");
+  CLI::App* command =
+      app.add_subcommand("validate",
+                         "Solver validation suite (docs/paper.md section 8): single cylinder at Re "
+                         "80/100/150, in-line "
+                         "oscillating cylinder, mesh convergence; table + figures, resumable");
   command->add_option("--out", v.outDir, "Folder of the case folders, table and figures")
       ->required();
   command

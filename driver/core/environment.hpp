@@ -6,11 +6,28 @@
 // check can implement it with a cheap synthetic model.
 #pragma once
 
+#include <stdexcept>
 #include <vector>
 
 #include "driver/core/sample_file.hpp"
 
 namespace perceptfoam {
+
+// What a step may throw (the OpenFOAM environment; a synthetic one never fails).
+// A solver that died, hung or could not start; the message carries the tail of its log.
+class SolverError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// A solver whose flow blew up (non-finite or absurd forces or pressures in its samples, or a
+// floating-point exception). Retrying from the same state would repeat it exactly, so callers
+// stop with this message rather than retry; the usual cure is a smaller time step (maxCourant).
+class SolverDiverged : public SolverError {
+ public:
+  using SolverError::SolverError;
+};
+
 
 // One agent action in physical terms: move to yTarget, taking `duration` time units, along the
 // half-cosine profile. duration is rounded up to a whole number of sample intervals.

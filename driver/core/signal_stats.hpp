@@ -1,4 +1,4 @@
-// Wake statistics of force-coefficient histories (the validation suite, SPEC section 8).
+// Wake statistics of force-coefficient histories (the validation suite, docs/paper.md section 8).
 //
 // The signals are uniformly sampled (every 0.1 time units in our data files). All estimators work
 // on whole shedding periods after a stated transient:

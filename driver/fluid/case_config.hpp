@@ -48,7 +48,7 @@ struct ObstacleConfig {
   double sinusoidAmplitude = 0.5;
   double sinusoidPeriod = 20.0;
   // In-line (x, along the stream) oscillation on top of the y motion, for the validation case of
-  // SPEC section 8: x = inlineAmplitude sin(2 pi inlineFrequency t); 0 = none.
+  // docs/paper.md section 8: x = inlineAmplitude sin(2 pi inlineFrequency t); 0 = none.
   double inlineAmplitude = 0.0;
   double inlineFrequency = 0.3;
 };

@@ -16,7 +16,7 @@
 namespace perceptfoam {
 
 // Resolution of one mesh preset. Every cell size of the small mesh is divided by `refinement`:
-// cell counts scale with refinement^2 (see docs/mesh-presets in the README).
+// cell counts scale with refinement^2 (docs/paper.md section 1, mesh presets).
 struct MeshPreset {
   std::string name;
   double refinement;
@@ -51,8 +51,8 @@ std::string searchBoxDivisions(long cellsPerProcessor, int zones);
 
 // The time step: the configured one, or sampleInterval / k with the smallest k that keeps the
 // estimated maximum Courant number below maxCourant. The estimate scales the small mesh's
-// measured Courant number (0.5 at dt 0.02 with the agent moving at the SPEC's top speed) with
-// the refinement.
+// measured Courant number (0.5 at dt 0.02 with the agent moving at the paper's top speed
+// (docs/paper.md section 6)) with the refinement.
 double resolveDeltaT(const CaseConfig& config);
 
 // The obstacle's and the agent's commands for [0, endTime], as the case files hold them.

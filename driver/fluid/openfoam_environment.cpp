@@ -309,7 +309,6 @@ std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
-  solverWaitSeconds_ += secondsSince(start);
   return samples;
 }
 

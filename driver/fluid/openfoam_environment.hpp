@@ -23,20 +23,6 @@
 
 namespace perceptfoam {
 
-// A solver that died, hung or could not start; the message carries the tail of its log.
-class SolverError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-// A solver whose flow blew up (non-finite or absurd forces or pressures in its samples, or a
-// floating-point exception). Retrying from the same state would repeat it exactly, so callers
-// stop with this message rather than retry; the usual cure is a smaller time step (maxCourant).
-class SolverDiverged : public SolverError {
- public:
-  using SolverError::SolverError;
-};
-
 // "agent Cd = nan at t = 3.1" when a sample shows a diverged flow: a non-finite agent value or
 // tap pressure, |Cd| or |Cl| above 100 (the obstacle's only when finite: a single-cylinder case
 // has none), or a tap pressure above 1000 in magnitude (kinematic, U = D = 1: O(1) values).
@@ -125,10 +111,8 @@ class OpenFoamEnvironment : public FluidEnvironment {
   // Process id of the running solver (-1 when none or not local), for fault-injection tests.
   int solverPid() const { return solver_ ? solver_->pid() : -1; }
   // "pid 123" / "SLURM job 45" of the running solver ("" when none).
-  std::string solverJob() const { return solver_ ? solver_->describe() : ""; }
 
   // Wall seconds spent waiting for the solver in step() (the rest is the caller's).
-  double solverWaitSeconds() const { return solverWaitSeconds_; }
 
  private:
   // Reads new samples until one at `untilTime` arrives; throws SolverError if the solver exits
@@ -149,7 +133,6 @@ class OpenFoamEnvironment : public FluidEnvironment {
   std::unique_ptr<CommandFileWriter> commands_;
   double time_ = 0.0;
   double agentY_ = 0.0;
-  double solverWaitSeconds_ = 0.0;
   int keptSavedStates_ = 1;
   int solverStarts_ = 0;
   std::vector<double> savedStates_;  // times of the saved states this object wrote, oldest first

@@ -110,10 +110,6 @@ double halfCosinePosition(const std::vector<MoveCommand>& commands, double y0, d
   return HalfCosineTrajectory(commands, y0).position(t);
 }
 
-double halfCosineVelocity(const std::vector<MoveCommand>& commands, double y0, double t) {
-  return HalfCosineTrajectory(commands, y0).velocity(t);
-}
-
 double quantizeTime(double t, double quantum) {
   TimeGrid grid(quantum);
   return grid.time(grid.nearest(t));

@@ -1,4 +1,4 @@
-// Positions along commanded moves, and the obstacle trajectories of SPEC section 2.
+// Positions along commanded moves, and the obstacle trajectories of docs/paper.md section 2.
 //
 // A trajectory is a list of MoveCommands (move_command.hpp): before the first command the body is
 // at y0; inside a command it follows the half-cosine profile of docs/formats.md from the position
@@ -46,7 +46,6 @@ class HalfCosineTrajectory {
 
 // One-off evaluations (build a HalfCosineTrajectory when evaluating many times).
 double halfCosinePosition(const std::vector<MoveCommand>& commands, double y0, double t);
-double halfCosineVelocity(const std::vector<MoveCommand>& commands, double y0, double t);
 
 // The multiple of `quantum` nearest to t, computed as k / (1/quantum) when 1/quantum is an
 // integer, so that 0.3 comes out as 0.3 and not 0.30000000000000004.
@@ -55,7 +54,7 @@ double quantizeTime(double t, double quantum = 0.1);
 // A move from yFrom to yTarget starting at tStart with the given mean speed: duration
 // max(|yTarget - yFrom| / meanSpeed, minDuration), rounded up to the quantum (at least one
 // quantum). tStart must be a multiple of the quantum. This is how an action (target, speed) of
-// SPEC section 6 becomes a command.
+// docs/paper.md section 6 becomes a command.
 MoveCommand moveAtSpeed(double tStart, double yFrom, double yTarget, double meanSpeed,
                         double minDuration, double timeQuantum = 0.1);
 

@@ -1,5 +1,6 @@
-// `driver dataset`: the paper's data sets (SPEC section 2), each made by running the two-cylinder
-// case with the agent held on the centreline and the obstacle moving in one of four modes:
+// `driver dataset`: the paper's data sets (docs/paper.md section 2), each made by running the
+// two-cylinder case with the agent held on the centreline and the obstacle moving in one of four
+// modes:
 //
 //   train  random oscillation, seed 1   pretraining (unlabelled) and perception training
 //   test1  random oscillation, seed 2   perception test

@@ -10,7 +10,7 @@
 #include "driver/core/config_schema.hpp"
 #include "driver/core/file_util.hpp"
 #include "driver/core/manifest.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/adam.h"
 #include "learning/losses.h"
 #include "learning/state_dict.h"
@@ -27,7 +27,9 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kEvaluationBatch = 256;
 const char* kHead = "perception";
 
-const ConfigSchema<PerceiveConfig>& perceiveSchema() {
+}  // namespace
+
+const ConfigSchema<PerceiveConfig>& perceiveConfigSchema() {
   static const ConfigSchema<PerceiveConfig> schema = [] {
     ConfigSchema<PerceiveConfig> s("config");
     s.integer(
@@ -94,6 +96,8 @@ const ConfigSchema<PerceiveConfig>& perceiveSchema() {
   return schema;
 }
 
+namespace {
+
 struct Scores {
   std::vector<double> mse;                      // per test set
   std::vector<std::vector<double>> prediction;  // per test set, per scored window
@@ -151,15 +155,15 @@ struct Agent {
 
 }  // namespace
 
-json PerceiveConfig::toJson() const { return perceiveSchema().toJson(*this); }
+json PerceiveConfig::toJson() const { return perceiveConfigSchema().toJson(*this); }
 
 PerceiveConfig parsePerceiveConfig(const json& j, const std::string& source) {
-  return perceiveSchema().parse(j, source);
+  return perceiveConfigSchema().parse(j, source);
 }
 
-PerceiveConfig loadPerceiveConfig(const std::string& path) { return perceiveSchema().load(path); }
-
-std::string perceiveConfigFieldTable() { return perceiveSchema().helpText(); }
+PerceiveConfig loadPerceiveConfig(const std::string& path) {
+  return perceiveConfigSchema().load(path);
+}
 
 PerceiveResult runPerceive(const PerceiveOptions& options) {
   std::ostream& progress = options.progress ? *options.progress : std::cerr;
@@ -190,11 +194,11 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
         throw TrainingError(s.path +
                             ": obstacle_y has non-finite values (no obstacle in this data set?)");
   };
-  const Series train = loadSeries(options.train, 200);
+  const Series train = loadSeries(options.train, 0);  // the networks take its tap count
   checkSet(train);
   std::vector<Series> tests;
   for (const std::string& path : options.tests) {
-    tests.push_back(loadSeries(path, 200));
+    tests.push_back(loadSeries(path, int(train.p.rows())));
     checkSet(tests.back());
     if (std::abs(tests.back().sampleInterval - train.sampleInterval) > 1e-6 * train.sampleInterval)
       throw TrainingError(path + ": sample interval " + formatNumber(tests.back().sampleInterval) +
@@ -234,6 +238,7 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
   writeJsonAtomically(file("manifest.json"), manifest);
 
   learning::PerceptionConfig netConfig;
+  netConfig.taps = int(train.p.rows());
   netConfig.heads = {{kHead, config.head, learning::activation_from_string(config.headActivation)}};
   std::vector<std::string> agentNames;
   if (!options.pretrained.empty()) agentNames.push_back("pretrained");

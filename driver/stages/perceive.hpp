@@ -1,4 +1,4 @@
-// `driver perceive`: the obstacle-perception task of SPEC section 5.
+// `driver perceive`: the obstacle-perception task of docs/paper.md section 5.
 //
 // A window of w frames (default 100 = 10 time units) of raw pressures estimates the obstacle's y
 // at the window's last frame minus labelLag frames (default 100 = 10 units before the window's
@@ -21,6 +21,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
+
+#include "driver/core/config_schema.hpp"
 
 namespace perceptfoam {
 
@@ -48,7 +50,8 @@ struct PerceiveConfig {
 
 PerceiveConfig parsePerceiveConfig(const nlohmann::json& j, const std::string& source);
 PerceiveConfig loadPerceiveConfig(const std::string& path);
-std::string perceiveConfigFieldTable();
+// The field table: parsing, toJson, --help-config and docs/config.md come from it.
+const ConfigSchema<PerceiveConfig>& perceiveConfigSchema();
 
 struct PerceiveOptions {
   std::string train;

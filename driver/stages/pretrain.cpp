@@ -10,7 +10,8 @@
 #include "driver/core/config_schema.hpp"
 #include "driver/core/file_util.hpp"
 #include "driver/core/manifest.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/core/run_folder.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/adam.h"
 #include "learning/pretrain.h"
 #include "learning/state_dict.h"
@@ -28,7 +29,9 @@ constexpr int kFuture = 2;             // z_{t+h}, z_{t+2h} (h = horizon)
 constexpr int kEvaluationBatch = 256;  // windows per validation forward
 const char* kCheckpointFormat = "perceptfoam pretrain checkpoint v1";
 
-const ConfigSchema<PretrainConfig>& pretrainSchema() {
+}  // namespace
+
+const ConfigSchema<PretrainConfig>& pretrainConfigSchema() {
   static const ConfigSchema<PretrainConfig> schema = [] {
     ConfigSchema<PretrainConfig> s("config");
     s.integer(
@@ -109,6 +112,8 @@ const ConfigSchema<PretrainConfig>& pretrainSchema() {
   return schema;
 }
 
+namespace {
+
 double learningRateAt(const PretrainConfig& c, int step) {  // step: 0-based index of the update
   if (step < c.warmupSteps) return c.learningRate * double(step + 1) / double(c.warmupSteps);
   if (c.lrSchedule == "cosine") {
@@ -149,59 +154,26 @@ learning::PretrainStats evaluate(const learning::PerceptionNet<float>& net,
   return total;
 }
 
-// Keeps the lines of loss.jsonl up to `step` (a killed run may have logged past its checkpoint).
-void truncateLog(const std::string& path, int step) {
-  std::ifstream in(path, std::ios::binary);
-  std::string line, kept;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    json j;
-    try {
-      j = json::parse(line);
-    } catch (const json::exception&) {
-      break;  // a line cut short by the kill
-    }
-    if (j.value("step", 0) > step) break;
-    kept += line + "\n";
-  }
-  in.close();
-  writeFileAtomically(path, kept);
-}
-
-json readCheckpoint(const std::string& out, std::string& used, std::ostream& progress) {
-  const std::string path = (fs::path(out) / "checkpoint.json").string();
-  const std::string previous = (fs::path(out) / "checkpoint.prev.json").string();
-  if (!fs::exists(path) && !fs::exists(previous))
-    throw TrainingError(
-        out + ": --resume needs a checkpoint.json (or checkpoint.prev.json), there is none");
-  try {
-    return loadCheckpointWithFallback(path, previous, kCheckpointFormat, "pretrain", progress,
-                                      used);
-  } catch (const TrainingError& e) {
-    throw TrainingError(
-        out + ": --resume needs a readable checkpoint.json (or checkpoint.prev.json): " + e.what());
-  }
-}
-
 }  // namespace
 
-json PretrainConfig::toJson() const { return pretrainSchema().toJson(*this); }
+json PretrainConfig::toJson() const { return pretrainConfigSchema().toJson(*this); }
 
 PretrainConfig parsePretrainConfig(const json& j, const std::string& source) {
-  return pretrainSchema().parse(j, source);
+  return pretrainConfigSchema().parse(j, source);
 }
 
-PretrainConfig loadPretrainConfig(const std::string& path) { return pretrainSchema().load(path); }
-
-std::string pretrainConfigFieldTable() { return pretrainSchema().helpText(); }
+PretrainConfig loadPretrainConfig(const std::string& path) {
+  return pretrainConfigSchema().load(path);
+}
 
 PretrainResult runPretrain(const PretrainOptions& options) {
   std::ostream& progress = options.progress ? *options.progress : std::cerr;
   const Stopwatch wall;
   if (options.out.empty()) throw TrainingError("pretrain: --out RUN is required");
   fs::create_directories(options.out);
-  const auto file = [&](const char* name) { return (fs::path(options.out) / name).string(); };
-  const std::string lossPath = file("loss.jsonl"), checkpointPath = file("checkpoint.json");
+  const RunFolder run(options.out, "pretrain", kCheckpointFormat);
+  const auto file = [&](const char* name) { return run.file(name); };
+  const std::string lossPath = file("loss.jsonl");
 
   PretrainConfig config = options.configPath.empty()
                               ? parsePretrainConfig(json::object(), "<defaults>")
@@ -209,7 +181,7 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   json checkpoint;
   std::string checkpointUsed;
   if (options.resume) {
-    checkpoint = readCheckpoint(options.out, checkpointUsed, progress);
+    checkpoint = run.readCheckpoint(progress, checkpointUsed);
     const PretrainConfig saved = parsePretrainConfig(checkpoint.at("config"), checkpointUsed);
     if (!options.configPath.empty()) {
       // Only the length (with a constant schedule) and the thread count may change on resume.
@@ -224,14 +196,13 @@ PretrainResult runPretrain(const PretrainOptions& options) {
     } else {
       config = saved;
     }
-  } else if (fs::exists(checkpointPath) || fs::exists(file("checkpoint.prev.json"))) {
-    throw TrainingError(options.out +
-                        ": already holds a pretraining checkpoint; use --resume, or another --out");
+  } else {
+    run.refuseCheckpoint();
   }
   learning::set_num_threads(config.threads);
 
   // ---- Data and the split in time ----
-  const Series series = loadSeries(options.data, 200);
+  const Series series = loadSeries(options.data, 0);  // the network takes its tap count
   const int frames = series.frames();
   const int validationFrames = int(std::llround(config.validationFraction * frames));
   const int trainFrames = frames - validationFrames;
@@ -258,7 +229,12 @@ PretrainResult runPretrain(const PretrainOptions& options) {
 
   // ---- Model, optimiser, data order ----
   const learning::TargetMode mode = learning::target_mode_from_string(config.target);
-  learning::PerceptionNet<float> net(learning::PerceptionConfig{}, config.seed);
+  learning::PerceptionConfig architecture;
+  architecture.taps = int(series.p.rows());
+  // The pretraining heads predict z, whose length follows from the tap count (50 for 200 taps).
+  for (learning::HeadSpec& head : architecture.heads)
+    head.sizes.back() = architecture.latent_size();
+  learning::PerceptionNet<float> net(architecture, config.seed);
   net.encoder.standardisation =
       learning::Standardisation<float>::fit(train, config.perTapStandardisation);
   learning::SpatialEncoder<float> emaTarget = net.encoder;
@@ -268,7 +244,6 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   const std::uint64_t dataHash = fingerprint(series);
   int step = 0;
 
-  json manifest;
   if (options.resume) {
     const json& data = checkpoint.at("data");
     if (data.at("samples").get<int>() != frames ||
@@ -285,10 +260,8 @@ PretrainResult runPretrain(const PretrainOptions& options) {
       learning::load_state_dict(checkpoint.at("ema"), emaTarget.parameters(), checkpointUsed);
       emaTarget.standardisation = net.encoder.standardisation;
     }
-    truncateLog(lossPath, step);
-    manifest =
-        fs::exists(file("manifest.json")) ? readJsonFile(file("manifest.json")) : json::object();
-    manifest["resumes"].push_back(
+    run.cutLog("loss.jsonl", [&](const json& line) { return line.value("step", 0) <= step; });
+    run.recordResume(
         {{"step", step},
          {"checkpoint", checkpointUsed},
          {"commandLine", options.commandLine},
@@ -297,7 +270,7 @@ PretrainResult runPretrain(const PretrainOptions& options) {
              << checkpointUsed << "\n";
   } else {
     fs::remove(lossPath);
-    manifest = makeManifest(config.toJson(), config.seed, options.commandLine);
+    json manifest = makeManifest(config.toJson(), config.seed, options.commandLine);
     manifest["stage"] = "pretrain";
     manifest["data"] = {{"path", options.data},
                         {"samples", frames},
@@ -306,8 +279,8 @@ PretrainResult runPretrain(const PretrainOptions& options) {
                         {"sampleInterval", series.sampleInterval},
                         {"fingerprint", dataHash},
                         {"manifest", series.manifest}};
+    run.writeManifest(manifest);
   }
-  writeJsonAtomically(file("manifest.json"), manifest);
 
   progress << "pretrain: " << options.data << ": " << trainFrames << " training frames, "
            << validationFrames << " validation frames (" << validationStarts.size()
@@ -327,7 +300,7 @@ PretrainResult runPretrain(const PretrainOptions& options) {
                {"schedule", schedule.toJson()}};
     if (mode == learning::TargetMode::kEma)
       ck["ema"] = learning::state_dict_to_json(emaTarget.parameters(), json::object());
-    writeCheckpointFile(checkpointPath, file("checkpoint.prev.json"), ck);
+    run.writeCheckpoint(ck);
   };
 
   PretrainResult result;

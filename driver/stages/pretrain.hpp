@@ -1,4 +1,4 @@
-// `driver pretrain`: the self-supervised pretraining of SPEC section 4 on a data set.
+// `driver pretrain`: the self-supervised pretraining of docs/paper.md section 4 on a data set.
 //
 // Windows of w frames predict z_{t+1}, z_{t+2} (loss -(cos1 + cos2)), targets through
 // stop-gradient (default), full gradient, or an EMA copy of the encoder. The last
@@ -18,6 +18,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
+
+#include "driver/core/config_schema.hpp"
 
 namespace perceptfoam {
 
@@ -48,7 +50,8 @@ struct PretrainConfig {
 // Parses a config object (every field optional); errors name `source` and the field.
 PretrainConfig parsePretrainConfig(const nlohmann::json& j, const std::string& source);
 PretrainConfig loadPretrainConfig(const std::string& path);
-std::string pretrainConfigFieldTable();
+// The field table: parsing, toJson, --help-config and docs/config.md come from it.
+const ConfigSchema<PretrainConfig>& pretrainConfigSchema();
 
 struct PretrainOptions {
   std::string data;        // train.h5

@@ -1,7 +1,7 @@
-// `driver rl`: drag reduction by PPO (SPEC section 6) on the fluid environment.
+// `driver rl`: drag reduction by PPO (docs/paper.md section 6) on the fluid environment.
 //
 // The agent moves through the Karman street behind a fixed obstacle. One action = (a_pos, a_vel):
-// the next position, on the other side of the centreline (y' = -sign(y) |a_pos|), reached at mean
+// the next position, across the centreline at |y'| = posMax (a_pos + 1) / 2, reached at mean
 // speed a_vel along a half-cosine, taking at least minMoveTime; the reward is minus the agent's
 // mean Cd over the move. An episode is `actionsPerEpisode` actions of one continuing simulation
 // started from developed flow (a state made once per output folder and reused by every run);
@@ -9,8 +9,9 @@
 // (--resume) with the same learning curve as an uninterrupted one.
 //
 // Encoders: "pretrained" (perception layers of both networks from a `driver pretrain` file),
-// "baseline" (random initialisation, same seed policy), "random" (uniformly random actions: the
-// reference whose mean Cd is the number to beat). OUT/<encoder>-seed<S>/ receives
+// "baseline" (random initialisation, same seed policy), and two references: "random" (uniformly
+// random actions) and "stationary" (the agent held on the centreline, the number to beat).
+// OUT/<encoder>-seed<S>/ receives
 //   log.jsonl         one line per episode (actions, rewards, mean Cd, losses, KL, clip fraction,
 //                     std, wall and learner seconds)
 //   trajectory.jsonl  per episode: time, agent y and Cd of every sample
@@ -29,13 +30,14 @@
 #include <string>
 #include <vector>
 
+#include "driver/core/config_schema.hpp"
 #include "driver/core/environment.hpp"
 #include "driver/core/executor.hpp"
 #include "learning/ppo.h"
 
 namespace perceptfoam {
 
-// ---- The action mapping (SPEC section 6 choices) ----
+// ---- The action mapping (docs/paper.md section 6 choices) ----
 struct ActionBounds {
   double posMax = 1.0;  // |a_pos| <= posMax
   double velMin = 0.2, velMax = 0.4;
@@ -89,7 +91,8 @@ struct RlConfig {
 RlConfig rlPreset(const std::string& name);
 // Fields of `j` override those of `base`; errors name `source`, the field and its range.
 RlConfig parseRlConfig(const nlohmann::json& j, const std::string& source, RlConfig base = {});
-std::string rlConfigFieldTable();
+// The field table: parsing, toJson, --help-config and docs/config.md come from it.
+const ConfigSchema<RlConfig>& rlConfigSchema();
 
 struct RlOptions {
   std::string out;

@@ -10,7 +10,7 @@
 
 #include "driver/core/file_util.hpp"
 #include "driver/core/manifest.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/sensitivity.h"
 #include "learning/state_dict.h"
 

@@ -1,4 +1,4 @@
-// `driver sensitivity`: where on the cylinder an encoder "looks" (SPEC section 7).
+// `driver sensitivity`: where on the cylinder an encoder "looks" (docs/paper.md section 7).
 //
 // For each model (a weights file of pretrain, perceive or rl, or a random initialisation) and a
 // data set: S_i = mean over windows of sum over the window's steps tau of || d h_t / d p_{tau,i} ||

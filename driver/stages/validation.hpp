@@ -1,5 +1,6 @@
-// `driver validate`: the solver validation suite of SPEC section 8 (the paper's Appendix A), run on
-// the project's own case template and mesh presets through the same gen-case + simulate code.
+// `driver validate`: the solver validation suite of docs/paper.md section 8 (the paper's Appendix
+// A), run on the project's own case template and mesh presets through the same gen-case + simulate
+// code.
 //
 //   cylinder80, cylinder100, cylinder150  single fixed cylinder at Re 80 / 100 / 150:
 //                                         mean Cd, Cl amplitude, St (signal_stats.hpp)
@@ -73,7 +74,7 @@ struct ValidationReport {
   nlohmann::json manifest = nlohmann::json::object();
 };
 
-// The paper's and the literature's values for a case (SPEC section 8), as quantities whose
+// The paper's and the literature's values for a case (docs/paper.md section 8), as quantities whose
 // `measured` is still to be filled in from `stats`.
 std::vector<ValidationQuantity> referenceQuantities(const std::string& caseName,
                                                     const WakeStatistics& stats);
@@ -88,6 +89,8 @@ void prepareValidationCase(const std::filesystem::path& caseDir, const CaseConfi
 // The Markdown table (one row per case and quantity, then the convergence lines) and the JSON of
 // the same numbers (plus per-case statistics and the manifest).
 std::string validationTableMarkdown(const ValidationReport& report);
+// `value` with `digits` decimals, "-" when not finite (the table's and the progress lines' form).
+std::string fixedDigits(double value, int digits);
 nlohmann::json validationTableJson(const ValidationReport& report);
 
 struct ValidationOptions {

@@ -8,10 +8,10 @@
 #include <sstream>
 
 #include "driver/core/dataset.hpp"
+#include "driver/core/process.hpp"
 #include "driver/stages/perceive.hpp"
 #include "driver/stages/pretrain.hpp"
-#include "driver/core/process.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/state_dict.h"
 #include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"
@@ -158,7 +158,7 @@ TEST(Pretrain, ResumeChecksItsInputs) {
   runPretrain(o);
   // A fresh run must not overwrite a resumable one.
   EXPECT_NE(
-      errorOf([&] { runPretrain(o); }).find("already holds a pretraining checkpoint; use --resume"),
+      errorOf([&] { runPretrain(o); }).find("already holds a checkpoint (pretrain); pass --resume"),
       std::string::npos);
   o.resume = true;
   o.data = folder.file("other.h5");
@@ -204,7 +204,7 @@ TEST(Pretrain, ConfigErrorsNameFileFieldAndRange) {
             std::string::npos);
   EXPECT_EQ(error(json::array()), "pretrain.json: the config must be a JSON object");
   EXPECT_EQ(parsePretrainConfig(json::object(), "x").toJson(), PretrainConfig{}.toJson());
-  EXPECT_NE(pretrainConfigFieldTable().find("window (default 100; [1, 100000])"),
+  EXPECT_NE(pretrainConfigSchema().helpText().find("window (default 100; [1, 100000])"),
             std::string::npos);
   TempFolder folder;
   writeText(folder.file("bad.json"), "{\"window\": ");
@@ -227,9 +227,18 @@ TEST(Pretrain, BadDataSetsGiveErrorsNamingTheFile) {
   };
   EXPECT_EQ(run(folder.file("missing.h5"), json::object()),
             folder.file("missing.h5") + ": data set not found");
-  EXPECT_EQ(
-      run(folder.file("narrow.h5"), json::object()),
-      folder.file("narrow.h5") + ": pressure 'p' has 100 taps per sample, the network needs 200");
+  // The network takes the data set's tap count (no literal 200): 100 taps train a 100-tap net.
+  EXPECT_EQ(run(folder.file("narrow.h5"), {{"window", 8},
+                                           {"steps", 4},
+                                           {"batchSize", 8},
+                                           {"chunks", 2},
+                                           {"logEvery", 2},
+                                           {"checkpointEvery", 4},
+                                           {"validationFraction", 0}}),
+            "(no error)");
+  EXPECT_EQ(learning::load_perception_net<float>(folder.file("run_narrow/encoder.json"))
+                .encoder.taps(),
+            100);
   EXPECT_EQ(
       run(folder.file("short.h5"), {{"window", 100}}),
       folder.file("short.h5") +

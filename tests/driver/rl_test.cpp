@@ -1,4 +1,4 @@
-// `driver rl` without a solver: the action mapping of SPEC section 6, config errors, PPO learning
+// `driver rl` without a solver: the action mapping of docs/paper.md section 6, config errors, PPO learning
 // on the synthetic drag landscape, and checkpoint + resume giving the uninterrupted learning curve.
 #include "driver/stages/rl.hpp"
 
@@ -14,7 +14,7 @@
 #include "driver/core/manifest.hpp"
 #include "driver/core/process.hpp"
 #include "driver/fluid/synthetic_environment.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/ppo.h"
 #include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"

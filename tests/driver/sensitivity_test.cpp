@@ -11,7 +11,7 @@
 
 #include "driver/core/dataset.hpp"
 #include "driver/core/process.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/state_dict.h"
 #include "tests/driver/test_util.hpp"
 

@@ -16,7 +16,14 @@ perceptfoam_warnings(fault_table_report)
 # fixture, faults.table prints it after them and fails on lost data or a fault not survived.
 add_test(NAME faults.reset COMMAND fault_table_report --reset)
 set_tests_properties(faults.reset PROPERTIES FIXTURES_SETUP fault_table LABELS faults)
-add_test(NAME faults.table COMMAND fault_table_report)
+# The labels whose fault-recording tests are built: the expected rows of the others are not asked.
+set(PERCEPTFOAM_FAULT_LABELS faults)
+if(PERCEPTFOAM_BUILD_OPENFOAM_PLUGIN)
+  set(PERCEPTFOAM_FAULT_LABELS faults,solver,slurm)
+endif()
+add_test(NAME faults.table
+         COMMAND fault_table_report --expected ${CMAKE_CURRENT_SOURCE_DIR}/expected_faults.tsv
+                 --labels ${PERCEPTFOAM_FAULT_LABELS})
 set_tests_properties(faults.table PROPERTIES FIXTURES_CLEANUP fault_table LABELS faults)
 
 add_executable(fault_tests

@@ -12,7 +12,7 @@
 #include "driver/stages/pretrain.hpp"
 #include "driver/stages/rl.hpp"
 #include "driver/core/run_lock.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/perception_net.h"
 #include "learning/state_dict.h"
 #include "tests/faults/fault_util.hpp"

@@ -7,7 +7,7 @@
 
 #include "driver/core/dataset.hpp"
 #include "driver/stages/rl.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/perception_net.h"
 #include "learning/state_dict.h"
 #include "tests/faults/fault_util.hpp"

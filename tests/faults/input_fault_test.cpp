@@ -11,7 +11,7 @@
 #include "driver/stages/perceive.hpp"
 #include "driver/stages/pretrain.hpp"
 #include "driver/stages/rl.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "tests/faults/fault_util.hpp"
 #include "tests/faults/stages.hpp"
 
@@ -168,13 +168,13 @@ struct ConfigKind {
 TEST(ConfigFaults, EveryFieldOutOfRangeNamesFileFieldAndRange) {
   TempFolder dir;
   const std::vector<ConfigKind> kinds = {
-      {"rl", rlConfigFieldTable(),
+      {"rl", rlConfigSchema().helpText(),
        [](const std::string& path) {
-         parseRlConfig(readConfigObject(path), path, rlPreset("reduced"));
+         rlConfigSchema().load(path, rlPreset("reduced"));
        }},
-      {"pretrain", pretrainConfigFieldTable(),
+      {"pretrain", pretrainConfigSchema().helpText(),
        [](const std::string& path) { loadPretrainConfig(path); }},
-      {"perceive", perceiveConfigFieldTable(),
+      {"perceive", perceiveConfigSchema().helpText(),
        [](const std::string& path) { loadPerceiveConfig(path); }},
   };
   int runs = 0, survived = 0, fields = 0;

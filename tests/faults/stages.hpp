@@ -9,7 +9,7 @@
 #include "driver/core/dataset.hpp"
 #include "driver/stages/pretrain.hpp"
 #include "driver/stages/rl.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/rng.h"
 #include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"

@@ -1,13 +1,11 @@
 // The whole perception network: gradient checks of network + pretraining loss in each target
-// mode, shared-frame batches against plain ones, input gradients (sensitivity), the streaming step,
-// state_dict names, heads, losses and the Gaussian policy helper.
+// mode, shared-frame batches against plain ones, input gradients (sensitivity), 
+// state_dict names, heads, losses.
 #include <gtest/gtest.h>
 
-#include "learning/gaussian.h"
 #include "learning/losses.h"
 #include "learning/pretrain.h"
 #include "learning/sensitivity.h"
-#include "learning/streaming.h"
 #include "learning/threads.h"
 #include "tests/learning/gradcheck.h"
 
@@ -177,22 +175,11 @@ TEST(Sensitivity, AnEncoderThatReadsOnlyTheFirstTapsPeaksThere) {
   EXPECT_LT(s.segment(20, 160).maxCoeff(), 1e-4);
 }
 
-TEST(Streaming, StepByStepEqualsTheWindowedNetwork) {
-  PerceptionNet<float> net(PerceptionConfig{}, 22);
+TEST(PerceptionNet, TrainingPathAgreesWithInference) {
   const Mat<float> series = wave_series<float>(40, 23);
   const int w = 25;
-  StreamingPerception<float> stream(net, w);
-  for (int t = 0; t < w; ++t) stream.push(series.col(t));
-  const Mat<float> h_window = net.hidden_infer(make_window_batch(series, {0}, w));
-  EXPECT_LT((stream.carried_hidden() - h_window.col(0)).cwiseAbs().maxCoeff(), 1e-6f);
-  EXPECT_LT((stream.window_hidden() - h_window.col(0)).cwiseAbs().maxCoeff(), 1e-6f);
-  for (int t = w; t < w + 7; ++t) stream.push(series.col(t));
+  const PerceptionNet<float> net(PerceptionConfig{}, 22);
   const Mat<float> h_last = net.hidden_infer(make_window_batch(series, {7}, w));
-  EXPECT_LT((stream.window_hidden() - h_last.col(0)).cwiseAbs().maxCoeff(), 1e-6f);
-  EXPECT_EQ(stream.window_frames(), Mat<float>(series.middleCols(7, w)));
-  EXPECT_GT((stream.carried_hidden() - h_last.col(0)).cwiseAbs().maxCoeff(),
-            1e-6f);  // longer memory
-  // The training path agrees with inference.
   PerceptionNet<float> same(PerceptionConfig{}, 22);
   const Mat<float> h_train = same.hidden(make_window_batch(series, {7}, w));
   EXPECT_LT((h_train - h_last).cwiseAbs().maxCoeff(), 1e-6f);
@@ -264,26 +251,6 @@ TEST(Losses, CosineMseAndCollapseSignal) {
   Matd spread(50, 2000);
   for (Eigen::Index i = 0; i < spread.size(); ++i) spread.data()[i] = rng.normal();
   EXPECT_NEAR(collapse_signal(spread), 1.0, 0.05);
-}
-
-TEST(DiagonalGaussian, LogProbEntropyAndGradient) {
-  Matd mean(2, 1), action(2, 1);
-  mean << 0.1, 0.3;
-  action << -0.2, 0.35;
-  Vec<double> std(2);
-  std << 0.5, 0.05;
-  const double expected = -0.5 * (std::pow(-0.3 / 0.5, 2) + std::pow(0.05 / 0.05, 2)) -
-                          std::log(0.5) - std::log(0.05) - std::log(2 * M_PI);
-  EXPECT_NEAR(DiagonalGaussian<double>::log_prob(mean, std, action)(0, 0), expected, 1e-12);
-  EXPECT_NEAR(DiagonalGaussian<double>::entropy(std), 1 + std::log(2 * M_PI) + std::log(0.5 * 0.05),
-              1e-12);
-  const Matd grad = DiagonalGaussian<double>::d_log_prob_d_mean(mean, std, action);
-  EXPECT_NEAR(grad(0, 0), -0.3 / 0.25, 1e-12);
-  EXPECT_NEAR(grad(1, 0), 0.05 / 0.0025, 1e-9);
-  Rng rng(30);
-  Matd many = Matd::Zero(2, 20000);
-  const Matd samples = DiagonalGaussian<double>::sample(many, std, rng);
-  EXPECT_NEAR(std::sqrt(samples.row(0).squaredNorm() / 20000), 0.5, 0.01);
 }
 
 TEST(WindowBatch, LayoutAndClearErrors) {

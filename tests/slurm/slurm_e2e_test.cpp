@@ -13,7 +13,7 @@
 #include "driver/core/file_util.hpp"
 #include "driver/core/manifest.hpp"
 #include "driver/core/process.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "tests/faults/fault_table.hpp"
 
 namespace perceptfoam {

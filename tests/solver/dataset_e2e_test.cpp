@@ -21,7 +21,7 @@
 #include "driver/core/dataset.hpp"
 #include "driver/stages/dataset_runner.hpp"
 #include "driver/core/process.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "learning/state_dict.h"
 
 namespace perceptfoam {

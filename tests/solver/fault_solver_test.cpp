@@ -19,7 +19,7 @@
 #include "driver/core/file_util.hpp"
 #include "driver/core/process.hpp"
 #include "driver/core/sample_file.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "solver_test_support.hpp"
 #include "tests/faults/fault_table.hpp"
 

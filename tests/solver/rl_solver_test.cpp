@@ -15,7 +15,7 @@
 
 #include "driver/core/manifest.hpp"
 #include "driver/core/process.hpp"
-#include "driver/core/training_common.hpp"
+#include "driver/stages/training_data.hpp"
 #include "solver_test_support.hpp"
 #include "tests/driver/test_util.hpp"
 #include "tests/faults/fault_table.hpp"

@@ -1,0 +1,66 @@
+#include "driver/core/run_folder.hpp"
+
+#include <filesystem>
+
+#include "driver/core/file_util.hpp"
+#include "driver/core/manifest.hpp"
+#include "driver/core/run_files.hpp"
+
+namespace perceptfoam {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+RunFolder::RunFolder(std::string dir, std::string stage, std::string checkpointFormat)
+    : dir_(std::move(dir)), stage_(std::move(stage)), format_(std::move(checkpointFormat)) {}
+
+std::string RunFolder::file(const std::string& name) const {
+  return (fs::path(dir_) / name).string();
+}
+
+bool RunFolder::hasCheckpoint() const {
+  return fs::exists(file("checkpoint.json")) || fs::exists(file("checkpoint.prev.json"));
+}
+
+void RunFolder::refuseCheckpoint() const {
+  if (hasCheckpoint())
+    throw TrainingError(dir_ + " already holds a checkpoint (" + stage_ +
+                        "); pass --resume to continue it, or choose another --out");
+}
+
+json RunFolder::readCheckpoint(std::ostream& progress, std::string& used) const {
+  if (!hasCheckpoint())
+    throw TrainingError(
+        dir_ + ": --resume needs a checkpoint.json (or checkpoint.prev.json), there is none");
+  return loadCheckpointWithFallback(file("checkpoint.json"), file("checkpoint.prev.json"), format_,
+                                    stage_, progress, used);
+}
+
+void RunFolder::writeCheckpoint(json checkpoint) const {
+  writeCheckpointFile(file("checkpoint.json"), file("checkpoint.prev.json"), std::move(checkpoint));
+}
+
+void RunFolder::cutLog(const std::string& name, const std::function<bool(const json&)>& keep,
+                       const std::vector<json>& extra) const {
+  std::string text;
+  for (const json& line : readJsonLines(file(name)))
+    if (keep(line)) text += line.dump() + "\n";
+  for (const json& line : extra) text += line.dump() + "\n";
+  writeFileAtomically(file(name), text);
+}
+
+void RunFolder::appendLog(const std::string& name, const json& line) const {
+  appendJsonLine(file(name), line);
+}
+
+void RunFolder::writeManifest(const json& manifest) const {
+  writeJsonAtomically(file("manifest.json"), manifest);
+}
+
+void RunFolder::recordResume(const json& entry) const {
+  json manifest =
+      fs::exists(file("manifest.json")) ? readJsonFile(file("manifest.json")) : json::object();
+  manifest["resumes"].push_back(entry);
+  writeJsonAtomically(file("manifest.json"), manifest);
+}
+
+}  // namespace perceptfoam

@@ -1,0 +1,55 @@
+// A stage's output folder and the part of its lifecycle every resumable stage shares:
+//   - a fresh run refuses a folder that already holds a checkpoint (no silent overwrite);
+//   - `--resume` reads RUN/checkpoint.json, falling back to checkpoint.prev.json when it is
+//     damaged (the damaged file is kept as .damaged), and refuses a folder without either;
+//   - checkpoints are checksummed and rotated: the previous one stays until the new one is
+//     completely on disk;
+//   - JSON-line logs are cut back on resume to what the checkpoint covers (a killed run may have
+//     logged past its last checkpoint), so a resumed run writes the same lines as an unbroken one;
+//   - the manifest is written by the fresh run and each resume is appended to it.
+// The stage keeps what is its own: what a checkpoint holds, what a log line says.
+#pragma once
+
+#include <functional>
+#include <iosfwd>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace perceptfoam {
+
+class RunFolder {
+ public:
+  // `stage` names the stage in messages ("pretrain", "rl"); `checkpointFormat` is the "format"
+  // every checkpoint of the stage carries (a file of another stage is refused).
+  RunFolder(std::string dir, std::string stage, std::string checkpointFormat);
+
+  const std::string& dir() const { return dir_; }
+  std::string file(const std::string& name) const;  // RUN/name
+
+  bool hasCheckpoint() const;  // checkpoint.json or checkpoint.prev.json exists
+  // Throws TrainingError "<RUN> already holds a checkpoint (<stage>); pass --resume to continue
+  // it, or choose another --out" when hasCheckpoint().
+  void refuseCheckpoint() const;
+  // The checkpoint to resume from; `used` receives the file read. Throws TrainingError when there
+  // is none ("<RUN>: --resume needs a checkpoint.json (or checkpoint.prev.json), there is none")
+  // or neither is readable.
+  nlohmann::json readCheckpoint(std::ostream& progress, std::string& used) const;
+  void writeCheckpoint(nlohmann::json checkpoint) const;
+
+  // Rewrites RUN/name keeping the lines for which `keep` is true, then `extra` (a resume: the
+  // lines the checkpoint covers). A missing log counts as empty.
+  void cutLog(const std::string& name, const std::function<bool(const nlohmann::json&)>& keep,
+              const std::vector<nlohmann::json>& extra = {}) const;
+  void appendLog(const std::string& name, const nlohmann::json& line) const;
+
+  // RUN/manifest.json of a fresh run.
+  void writeManifest(const nlohmann::json& manifest) const;
+  // Appends `entry` to the manifest's "resumes" (a manifest missing from an old run is started).
+  void recordResume(const nlohmann::json& entry) const;
+
+ private:
+  std::string dir_, stage_, format_;
+};
+
+}  // namespace perceptfoam

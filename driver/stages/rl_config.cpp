@@ -1,0 +1,181 @@
+// The configuration of `driver rl`: the action mapping, the field table and the presets.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "driver/core/config_schema.hpp"
+#include "driver/stages/rl.hpp"
+
+namespace perceptfoam {
+using json = nlohmann::json;
+
+// ---- Action mapping -----------------------------------------------------------------------------
+
+PhysicalAction physicalAction(double x0, double x1, const ActionBounds& b) {
+  x0 = std::clamp(x0, -1.0, 1.0), x1 = std::clamp(x1, -1.0, 1.0);
+  return {x0, b.velMin + (b.velMax - b.velMin) * 0.5 * (x1 + 1.0)};
+}
+
+AgentMove agentMove(const PhysicalAction& a, double y, const ActionBounds& b) {
+  // Cross the centreline: the target lies on the other side of y = 0 (from y = 0: +y, a fixed
+  // convention, so that the distance out is the policy's whole choice).
+  const double side = y > 0 ? -1.0 : 1.0;
+  const double distance = b.posMax * 0.5 * (std::clamp(a.aPos, -1.0, 1.0) + 1.0);
+  AgentMove move;
+  move.yTarget = side * distance;
+  const double speed = std::clamp(a.aVel, b.velMin, b.velMax);
+  move.duration = std::max(std::abs(move.yTarget - y) / speed, b.minMoveTime);
+  return move;
+}
+
+// ---- Configuration ------------------------------------------------------------------------------
+
+const ConfigSchema<RlConfig>& rlConfigSchema() {
+  static const ConfigSchema<RlConfig> schema = [] {
+    ConfigSchema<RlConfig> s("config");
+    s.choice(
+        "mesh", {"small", "medium", "paperCoarse", "paperFine"},
+        "mesh preset of the two-cylinder case", [](auto& c) -> auto& { return c.mesh; });
+    s.number(
+        "Re", {10, 300}, "Reynolds number", [](auto& c) -> auto& { return c.Re; });
+    s.integer(
+        "episodes", {1, 100000}, "episodes per run", [](auto& c) -> auto& { return c.episodes; });
+    s.integer(
+        "actionsPerEpisode", {1, 1000}, "actions per episode (paper 10)",
+        [](auto& c) -> auto& { return c.actionsPerEpisode; });
+    s.integer(
+        "window", {2, 10000}, "pressure frames in a state (100 = 10 units)",
+        [](auto& c) -> auto& { return c.window; });
+    s.number(
+        "developTime", {0.1, 1e6},
+        "simulated units run once before the first episode (developed flow)",
+        [](auto& c) -> auto& { return c.developTime; });
+    s.number(
+        "posMax", {0.01, 1},
+        "largest |y'|: a move goes to |y'| = posMax (a_pos + 1) / 2 across the centreline",
+        [](auto& c) -> auto& { return c.bounds.posMax; });
+    s.number(
+        "velMin", {0.01, 10}, "smallest a_vel (mean speed of a move)",
+        [](auto& c) -> auto& { return c.bounds.velMin; });
+    s.number(
+        "velMax", {0.01, 10}, "largest a_vel", [](auto& c) -> auto& { return c.bounds.velMax; });
+    s.number(
+        "minMoveTime", {0.1, 1000}, "shortest move duration",
+        [](auto& c) -> auto& { return c.bounds.minMoveTime; });
+    s.number(
+        "stdStart", {1e-4, 10}, "action std at episode 0 (policy units)",
+        [](auto& c) -> auto& { return c.stdStart; });
+    s.number(
+        "stdEnd", {1e-4, 10}, "action std after stdEpisodes episodes",
+        [](auto& c) -> auto& { return c.stdEnd; });
+    s.integer(
+        "stdEpisodes", {1, 100000}, "episodes over which the std falls",
+        [](auto& c) -> auto& { return c.stdEpisodes; });
+    s.choice(
+        "stdSchedule", {"exponential", "linear"}, "shape of the std fall",
+        [](auto& c) -> auto& { return c.stdSchedule; });
+    s.number(
+        "gamma", {0, 1}, "discount per action", [](auto& c) -> auto& { return c.ppo.gamma; });
+    s.number(
+        "gaeLambda", {0, 1}, "GAE lambda", [](auto& c) -> auto& { return c.ppo.gae_lambda; });
+    s.number(
+        "clip", {0.01, 1}, "PPO clipping epsilon", [](auto& c) -> auto& { return c.ppo.clip; });
+    s.integer(
+        "ppoEpochs", {1, 1000}, "passes over each rollout per update",
+        [](auto& c) -> auto& { return c.ppo.epochs; });
+    s.integer(
+        "minibatch", {1, 100000},
+        "transitions per gradient step (more than the rollout: the whole rollout)",
+        [](auto& c) -> auto& { return c.ppo.minibatch; });
+    s.number(
+        "policyLr", {0, 1}, "Adam learning rate of the policy network",
+        [](auto& c) -> auto& { return c.ppo.policy_lr; });
+    s.number(
+        "valueLr", {0, 1}, "Adam learning rate of the value network",
+        [](auto& c) -> auto& { return c.ppo.value_lr; });
+    s.number(
+        "maxGradNorm", {0, 1e6}, "global gradient-norm clip (0 = off)",
+        [](auto& c) -> auto& { return c.ppo.max_grad_norm; });
+    s.number(
+        "targetKl", {0, 10},
+        "KL early stopping: an update ends after an epoch whose mean approx KL > 1.5 targetKl "
+        "(0 = off)",
+        [](auto& c) -> auto& { return c.ppo.target_kl; });
+    s.boolean(
+        "centreRewards",
+        "subtract the mean reward of every action so far before GAE (returns near the value "
+        "net's scale)",
+        [](auto& c) -> auto& { return c.centreRewards; });
+    s.boolean(
+        "normaliseAdvantages", "normalise advantages per update",
+        [](auto& c) -> auto& { return c.ppo.normalise_advantages; });
+    s.boolean(
+        "trainPerception", "fine-tune the perception layers (false: frozen, only the heads learn)",
+        [](auto& c) -> auto& { return c.ppo.train_perception; });
+    s.integer(
+        "maxRetries", {0, 100}, "redos of an episode whose solver failed, before the run stops",
+        [](auto& c) -> auto& { return c.maxRetries; });
+    s.intList(
+        "snapshotEpisodes", {1, 100000},
+        "episodes whose final flow is kept for figures (empty: the first and the last)",
+        [](auto& c) -> auto& { return c.snapshotEpisodes; });
+    s.seed(
+        "seed", "first seed (a run's seed sets initialisation and draws)",
+        [](auto& c) -> auto& { return c.seed; });
+    s.check([](const RlConfig& c, const ConfigSource& source) {
+      if (c.bounds.velMin > c.bounds.velMax)
+        source.fail("field 'velMin' = " + formatNumber(c.bounds.velMin) +
+                    " must not exceed 'velMax' = " + formatNumber(c.bounds.velMax));
+      if (c.developTime * 10 + 1e-9 < c.window)
+        source.fail("field 'window' = " + std::to_string(c.window) +
+                    " frames needs developTime >= " + formatNumber(c.window / 10.0) +
+                    " units of developed flow before the first state (developTime = " +
+                    formatNumber(c.developTime) + ")");
+    });
+    return s;
+  }();
+  return schema;
+}
+
+json RlConfig::toJson() const { return rlConfigSchema().toJson(*this); }
+
+RlConfig rlPreset(const std::string& name) {
+  RlConfig c;
+  if (name == "paper") {
+    c.mesh = "paperCoarse";
+  } else if (name == "paperSmall") {
+    // The campaign: the paper's numbers (the defaults) on the small mesh, two cores.
+  } else if (name == "reduced") {
+    // Two cores: ~15 simulated units per episode on the small mesh (~2 min), 30 episodes a run.
+    c.episodes = 30;
+    c.actionsPerEpisode = 5;
+    c.stdEpisodes = 30;
+    c.developTime = 60;
+    c.ppo.minibatch = 5;
+    // The paper's rates (the defaults). Until the learning-signal fix this preset used 10x and 3x
+    // them; with centred rewards on the synthetic wake (5 seeds, last 6 of 30 episodes) the
+    // paper's rates end at 0.3705 on average and the higher ones at 0.3742 (docs/rl.md).
+  } else if (name == "tiny") {
+    // CI: every action is a 1-unit move (|dy| <= 0.4 at >= 0.4 per unit).
+    c.episodes = 2;
+    c.actionsPerEpisode = 2;
+    c.window = 10;
+    c.developTime = 2;
+    c.bounds.posMax = 0.2;
+    c.bounds.velMin = 0.4;
+    c.bounds.velMax = 0.5;
+    c.stdEpisodes = 2;
+    c.ppo.epochs = 2;
+    c.ppo.minibatch = 2;
+  } else {
+    throw ConfigError("rl: unknown --preset '" + name +
+                      "' (allowed: reduced, paper, paperSmall, tiny)");
+  }
+  return c;
+}
+
+RlConfig parseRlConfig(const json& j, const std::string& source, RlConfig base) {
+  return rlConfigSchema().parse(j, source, std::move(base));
+}
+
+}  // namespace perceptfoam

@@ -1,0 +1,87 @@
+// One episode of `driver rl`: actions to moves to rewards, and the episode's log line.
+#include <algorithm>
+
+#include "driver/core/run_files.hpp"
+#include "driver/core/sample_file.hpp"
+#include "driver/stages/rl_run.hpp"
+
+namespace perceptfoam {
+using json = nlohmann::json;
+
+void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& choose, EnvState& s,
+                 EpisodeRecord& r, std::vector<learning::Transition>& trajectory) {
+  r.tStart = env.time();
+  double cdSum = 0, cdPressureSum = 0;
+  long cdCount = 0;
+  for (int a = 0; a < c.actionsPerEpisode; ++a) {
+    Stopwatch learner;
+    learning::Transition t;
+    t.window = s.frames.matrix();
+    const Eigen::VectorXf x = choose(t.window, s.rng, t);
+    t.action = x;
+    r.learnerSeconds += learner.seconds();
+
+    const PhysicalAction action = physicalAction(x(0), x(1), c.bounds);
+    AgentMove move = agentMove(action, env.agentY(), c.bounds);
+    move.saveStateAfter = a + 1 == c.actionsPerEpisode;
+    const double y0 = env.agentY(), t0 = env.time();
+    const std::vector<Sample> samples = env.step(move);
+    if (samples.empty()) throw SolverError("rl: the solver returned no samples for a move");
+    double moveCd = 0, moveCdPressure = 0;
+    for (const Sample& sample : samples) {
+      s.frames.push(sample.p);
+      moveCd += sample.agentCd;
+      moveCdPressure += pressureCoefficientsFromTaps(sample.p).cd;
+      r.time.push_back(sample.time), r.agentY.push_back(sample.agentY);
+      r.agentCd.push_back(sample.agentCd);
+    }
+    cdSum += moveCd, cdPressureSum += moveCdPressure, cdCount += long(samples.size());
+    t.reward = -moveCd / double(samples.size());
+    r.rewards.push_back(t.reward);
+    r.actions.push_back({{"a_pos", action.aPos},
+                         {"a_vel", action.aVel},
+                         {"y_from", y0},
+                         {"y_target", move.yTarget},
+                         {"t_start", t0},
+                         {"t_end", env.time()},
+                         {"cd_pressure", moveCdPressure / double(samples.size())}});
+    t.step = a;
+    trajectory.push_back(std::move(t));
+  }
+  s.time = env.time(), s.agentY = env.agentY();
+  r.tEnd = s.time;
+  r.meanCd = cdSum / double(std::max(1L, cdCount));
+  r.meanCdPressure = cdPressureSum / double(std::max(1L, cdCount));
+}
+
+json episodeLogLine(const EpisodeRecord& r, const std::string& encoder, std::uint64_t seed,
+                    const learning::UpdateStats* update) {
+  json line = {{"episode", r.episode},
+               {"env", r.env},
+               {"encoder", encoder},
+               {"seed", seed},
+               {"std", r.std},
+               {"actions", r.actions},
+               {"rewards", r.rewards},
+               {"mean_cd", r.meanCd},
+               {"mean_cd_pressure", r.meanCdPressure},
+               {"t_start", r.tStart},
+               {"t_end", r.tEnd},
+               {"wall_s", r.wallSeconds},
+               {"learner_s", r.learnerSeconds},
+               {"retries", r.retries}};
+  if (update) {
+    line["policy_loss"] = update->policy_loss;
+    line["value_loss"] = update->value_loss;
+    line["approx_kl"] = update->approx_kl;
+    line["clip_fraction"] = update->clip_fraction;
+    line["gradient_steps"] = update->gradient_steps;
+    line["epochs"] = update->epochs;
+    line["explained_variance"] = update->explained_variance;
+    line["advantage_step_correlation"] = update->advantage_step_correlation;
+    line["reward_baseline"] = r.rewardBaseline;
+  }
+  return line;
+}
+
+}  // namespace perceptfoam

@@ -7,8 +7,8 @@ of two runs' digests.
 
 Deterministic content: HDF5 data sets as their raw bytes (attributes as values); JSON and JSON
 lines with the run's own folder replaced by "OUT" and the keys that record when, where and how
-fast it ran dropped (wall times, dates, hosts, process ids, binary revisions). Logs of progress
-and figures are left out: they hold wall times.
+fast it ran dropped (wall and learner times, rates, dates, hosts, process ids, binary revisions,
+checksums over them). Progress logs and figures are left out: they follow the wall clock.
 """
 import hashlib
 import json
@@ -18,8 +18,11 @@ from pathlib import Path
 
 import h5py
 
-VOLATILE_KEY = re.compile(r"wall|date|created|host|pid|elapsed|started|finished|timestamp|"
-                          r"revision|git|version|seconds|duration|eta|rate|command|argv|lock",
+# Keys that record when, where and how fast: wall and learner times, rates, dates, hosts, process
+# ids, the binaries' revision, and checksums (they cover those fields too).
+VOLATILE_KEY = re.compile(r"wall|learner_s|learner_share|persecond|date|created|host|pid|elapsed|"
+                          r"started|finished|timestamp|revision|git|version|seconds|duration|eta|"
+                          r"rate|command|argv|lock|checksum",
                           re.IGNORECASE)
 
 
@@ -69,6 +72,8 @@ def digests(out):
             content = h5_digest(path, root)
         elif path.suffix == ".json":
             content = json_digest(path.read_text(), root).encode()
+        elif path.name == "progress.jsonl":
+            continue  # how far a solver had got at each wall-clock tick
         elif path.suffix == ".jsonl":
             content = "\n".join(json_digest(line, root) for line in path.read_text().splitlines()
                                 if line.strip()).encode()

@@ -25,6 +25,11 @@ add_test(NAME faults.table
          COMMAND fault_table_report --expected ${CMAKE_CURRENT_SOURCE_DIR}/expected_faults.tsv
                  --labels ${PERCEPTFOAM_FAULT_LABELS})
 set_tests_properties(faults.table PROPERTIES FIXTURES_CLEANUP fault_table LABELS faults)
+# The report itself fails on every kind of bad table (fabricated tables, its own scratch file).
+add_test(NAME faults.table_report
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault_table_report_test.sh
+                 $<TARGET_FILE:fault_table_report>)
+set_tests_properties(faults.table_report PROPERTIES LABELS faults)
 
 add_executable(fault_tests
   run_lock_test.cpp

@@ -12,24 +12,27 @@ checksums over them). Progress logs and figures are left out: they follow the wa
 """
 import hashlib
 import json
-import re
 import sys
 from pathlib import Path
 
 import h5py
 
-# Keys that record when, where and how fast: wall and learner times, rates, dates, hosts, process
-# ids, the binaries' revision, and checksums (they cover those fields too).
-VOLATILE_KEY = re.compile(r"wall|learner_s|learner_share|persecond|date|created|host|pid|elapsed|"
-                          r"started|finished|timestamp|revision|git|version|seconds|duration|eta|"
-                          r"rate|command|argv|lock|checksum",
-                          re.IGNORECASE)
+# Keys that record when, where and how fast a run went (wall and learner times, rates, dates,
+# hosts, versions, the command line) and checksums, which cover those fields too. Named one by one:
+# a pattern would also drop outputs such as update_rng or the Adam betas.
+VOLATILE_KEYS = {
+    "checksum", "commandLine", "createdUtc", "eigenVersion", "etaSeconds", "evaluationSeconds",
+    "git", "hdf5Version", "hostname", "learner_s", "learner_seconds", "learner_share",
+    "openfoamVersion", "perceptfoamVersion", "revision", "stepsPerSecond", "trainingSeconds",
+    "validationSeconds", "version", "wallSeconds", "wallSecondsPerUnit", "wall_s", "wall_seconds",
+    "windowsPerSecond",
+}
 
 
 def scrub(value, root):
     """The value with the run folder's path replaced and the volatile keys removed."""
     if isinstance(value, dict):
-        return {k: scrub(v, root) for k, v in sorted(value.items()) if not VOLATILE_KEY.search(k)}
+        return {k: scrub(v, root) for k, v in sorted(value.items()) if k not in VOLATILE_KEYS}
     if isinstance(value, list):
         return [scrub(v, root) for v in value]
     if isinstance(value, str):

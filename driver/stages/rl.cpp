@@ -1,24 +1,15 @@
 #include "driver/stages/rl.hpp"
 
 #include <algorithm>
-#include <cmath>
 #include <filesystem>
 #include <iostream>
-#include <map>
 #include <memory>
-#include <sstream>
-#include <thread>
 
 #include "driver/core/config_schema.hpp"
-#include "driver/core/file_util.hpp"
 #include "driver/core/manifest.hpp"
-#include "driver/core/run_folder.hpp"
+#include "driver/core/run_files.hpp"
 #include "driver/core/run_lock.hpp"
-#include "driver/fluid/flow_factory.hpp"
 #include "driver/stages/rl_run.hpp"
-#include "driver/stages/training_data.hpp"
-#include "learning/ppo.h"
-#include "learning/state_dict.h"
 
 namespace perceptfoam {
 namespace fs = std::filesystem;

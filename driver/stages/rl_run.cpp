@@ -4,18 +4,16 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
-#include <map>
 #include <memory>
 #include <sstream>
 #include <thread>
 
-#include "driver/core/config_schema.hpp"
 #include "driver/core/file_util.hpp"
 #include "driver/core/manifest.hpp"
+#include "driver/core/run_files.hpp"
 #include "driver/core/run_folder.hpp"
 #include "driver/core/run_lock.hpp"
 #include "driver/fluid/flow_factory.hpp"
-#include "driver/stages/training_data.hpp"
 #include "learning/ppo.h"
 #include "learning/state_dict.h"
 
@@ -67,7 +65,6 @@ class RlRun {
         developed_(developed),
         progress_(progress) {
     dir_ = fs::path(o_.out) / (encoder_ + "-seed" + std::to_string(seed_));
-    const learning::PpoHyperParameters& hp = c_.ppo;
     schedule_.start = c_.stdStart, schedule_.end = c_.stdEnd, schedule_.episodes = c_.stdEpisodes;
     schedule_.exponential = c_.stdSchedule == "exponential";
 
@@ -87,7 +84,7 @@ class RlRun {
     }
     agent_ = std::make_unique<learning::PpoAgent>(arch, standardisation,
                                                   encoder_ == "pretrained" ? &weights : nullptr,
-                                                  o_.weights, hp, seed_);
+                                                  o_.weights, c_.ppo, seed_);
     updateRng_.reseed(seed_ * 7919 + 3);
   }
 

@@ -41,19 +41,27 @@ void check_batch(const PerceptionNet<T>& net, const WindowBatch<T>& batch, Targe
     throw std::invalid_argument("TargetMode::kEma needs an EMA target encoder");
 }
 
+// z of the given columns of batch.frames, through the encoder the targets come from.
+template <typename T>
+Mat<T> latents_of(const Mat<T>& online_z, const WindowBatch<T>& batch,
+                  const std::vector<int>& columns, TargetMode mode,
+                  const SpatialEncoder<T>* ema_target) {
+  const auto n = static_cast<Eigen::Index>(columns.size());
+  if (mode == TargetMode::kEma) {
+    Mat<T> frames(batch.frames.rows(), n);
+    for (Eigen::Index j = 0; j < n; ++j) frames.col(j) = batch.frames.col(columns[size_t(j)]);
+    return ema_target->infer(frames);
+  }
+  Mat<T> z(online_z.rows(), n);
+  for (Eigen::Index j = 0; j < n; ++j) z.col(j) = online_z.col(columns[size_t(j)]);
+  return z;
+}
+
 // Target z of every (k, b), column k * B + b.
 template <typename T>
 Mat<T> target_latents(const Mat<T>& online_z, const WindowBatch<T>& batch, TargetMode mode,
                       const SpatialEncoder<T>* ema_target) {
-  const auto n = static_cast<Eigen::Index>(batch.target_frame.size());
-  if (mode == TargetMode::kEma) {
-    Mat<T> frames(batch.frames.rows(), n);
-    for (Eigen::Index j = 0; j < n; ++j) frames.col(j) = batch.frames.col(batch.target_frame[j]);
-    return ema_target->infer(frames);
-  }
-  Mat<T> z(online_z.rows(), n);
-  for (Eigen::Index j = 0; j < n; ++j) z.col(j) = online_z.col(batch.target_frame[j]);
-  return z;
+  return latents_of(online_z, batch, batch.target_frame, mode, ema_target);
 }
 
 }  // namespace
@@ -106,6 +114,13 @@ PretrainStats pretrain_evaluate(const PerceptionNet<T>& net, const WindowBatch<T
     if (k == 1) stats.cosine2 = static_cast<double>(cosine);
   }
   stats.collapse = static_cast<double>(collapse_signal(Mat<T>(targets.leftCols(B))));
+  // Persistence: each window's last input frame stands in for its future.
+  const std::vector<int> last_frames(batch.input_frame.end() - B, batch.input_frame.end());
+  const Mat<T> now = latents_of(z, batch, last_frames, mode, ema_target);
+  for (int k = 0; k < batch.future && k < 2; ++k) {
+    const T cosine = mean_cosine<T>(now, Mat<T>(targets.middleCols(k * B, B)), nullptr, nullptr);
+    (k == 0 ? stats.persistence1 : stats.persistence2) = static_cast<double>(cosine);
+  }
   return stats;
 }
 

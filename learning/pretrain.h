@@ -18,6 +18,10 @@ struct PretrainStats {
   double cosine1 = 0;   // mean cos(z_{t+1}, zhat_{t+1})
   double cosine2 = 0;   // mean cos(z_{t+2}, zhat_{t+2})
   double collapse = 0;  // collapse_signal of the targets (see losses.h)
+  // The persistence forecast zhat_{t+k} = z_t (the window's last frame through the target
+  // encoder): what the task scores without learning any dynamics. pretrain_evaluate only.
+  double persistence1 = 0;  // mean cos(z_{t+1}, z_t)
+  double persistence2 = 0;  // mean cos(z_{t+2}, z_t)
 };
 
 // Forward and backward of the pretraining loss on a batch with batch.future == number of
@@ -28,7 +32,8 @@ PretrainStats pretrain_forward_backward(PerceptionNet<T>& net, const WindowBatch
                                         TargetMode mode = TargetMode::kStopGradient,
                                         const SpatialEncoder<T>* ema_target = nullptr);
 
-// The loss without gradients (validation). Does not touch the training caches.
+// The loss without gradients (validation), with the persistence forecast's cosines beside it.
+// Does not touch the training caches.
 template <typename T>
 PretrainStats pretrain_evaluate(const PerceptionNet<T>& net, const WindowBatch<T>& batch,
                                 TargetMode mode = TargetMode::kStopGradient,

@@ -12,6 +12,12 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.rl_campaign
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_campaign_test.py)
   set_tests_properties(tools.rl_campaign PROPERTIES LABELS driver)
+  # tools/perception_study.py: its statistics on known answers, and a tiny study run, resumed and
+  # analysed with the real driver on committed data.
+  add_test(NAME tools.perception_study
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/perception_study_test.py
+                   $<TARGET_FILE:driver>)
+  set_tests_properties(tools.perception_study PROPERTIES LABELS driver)
   # tools/compare_cases.py and tools/rl_table.py on a fabricated samples.h5 / summary.json.
   add_test(NAME tools.compare_cases
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/compare_cases_test.py)

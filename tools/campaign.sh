@@ -15,6 +15,9 @@
 #   datasets-paper   driver dataset --preset paper (train 5,000 units, tests 4 x 500), 2 jobs;
 #                    a finished set is copied to data/paper/ by hand (`pack` says which) and
 #                    then left out
+#   perception-paper tools/perception_study.py on data/paper/ (issue 23): pretraining 5 seeds x
+#                    h in {1, 10}, then fine-tuning 3 protocols x 3 label budgets x 5 seeds, 2 jobs;
+#                    `pack` keeps the study folder without the fine-tuned weights
 #   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the horizon-10
 #                    encoder) and baseline, 5 seeds each, one process per core; then the random
 #                    (3 seeds) and stationary references over the same developed flow
@@ -38,12 +41,19 @@ command_of() {
       done
       [ -n "$sets" ] || { echo "campaign: every set is in data/paper/" >&2; exit 0; }
       echo "$bin/driver dataset --preset paper --out $runs/datasets --jobs 2 --set$sets" ;;
+    perception-paper)
+      for set in train test1 test2 test3 test4; do
+        [ -f "$root/data/paper/$set.h5" ] ||
+          { echo "campaign: data/paper/$set.h5 is not finished (campaign datasets-paper)" >&2; exit 1; }
+      done
+      local tool="/usr/bin/python3 $root/tools/perception_study.py"
+      echo "$tool plan $runs/study && $tool run $runs/study --driver $bin/driver --jobs 2" ;;
     rl-paperSmall)
       weights=${WEIGHTS:-$root/data/pretrained/reduced-h10/encoder.json}
       rl="$bin/driver rl --preset paperSmall --out $runs/out --weights $weights --resume --no-plot"
       # Both learners side by side (one solver each); the references after them, on both cores.
       echo "sh -c '$rl --encoder pretrained --repeats 5 & $rl --encoder baseline --repeats 5 & wait; $rl --encoder random --repeats 3 & $rl --encoder stationary --repeats 1 & wait'" ;;
-    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, rl-paperSmall)" >&2; exit 2 ;;
+    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, rl-paperSmall)" >&2; exit 2 ;;
   esac
 }
 cases_of() { find "$runs" -mindepth 2 -maxdepth 3 -name perceptfoam.json -printf '%h\n' 2>/dev/null | sort; }
@@ -57,7 +67,10 @@ case "$action" in
       echo "campaign: $name runs already (pid $(cat "$runs/pid"))"; exit 0
     fi
     mkdir -p "$runs"
-    if [ -d "$partial" ] && [ -z "$(cases_of)" ]; then
+    if [ "$name" = perception-paper ] && [ -f "$partial/study.tar.xz" ] && [ ! -d "$runs/study" ]; then
+      echo "campaign: unpacking $partial/study.tar.xz"
+      tar -xJf "$partial/study.tar.xz" -C "$runs"
+    elif [ -d "$partial" ] && [ -z "$(cases_of)" ]; then
       for pack in "$partial"/*.tar.xz; do
         echo "campaign: unpacking $pack"
         mkdir -p "$runs/datasets" && tar -xJf "$pack" -C "$runs/datasets"
@@ -82,6 +95,7 @@ case "$action" in
     for c in $(cases_of); do
       echo "  $(basename "$c"): written t = $(latest_time "$c") of $(end_time "$c")"
     done
+    [ -f "$runs/study/study.json" ] && /usr/bin/python3 tools/perception_study.py status "$runs/study" | sed 's/^/  /'
     [ -f "$runs/log" ] && tail -n 2 "$runs/log" | sed 's/^/  log: /'
     ;;
   stop)
@@ -101,6 +115,13 @@ case "$action" in
       echo "campaign: stop $name first (its latest time folder may be half written)" >&2; exit 1
     fi
     mkdir -p "$partial"
+    if [ "$name" = perception-paper ]; then
+      # Results, logs and pretraining checkpoints; not the fine-tuned agents' weights (~1 MB each).
+      tar -cJf "$partial/study.tar.xz" -C "$runs" --exclude='study/perceive/*/*_seed*.json' \
+        --exclude='checkpoint.prev.json' study
+      echo "campaign: packed $runs/study into $partial/study.tar.xz ($(du -h "$partial/study.tar.xz" | cut -f1))"
+      exit 0
+    fi
     for c in $(cases_of); do
       if [ -f "$c.h5" ]; then
         echo "campaign: $(basename "$c") finished: $c.h5 (copy it and its manifest to data/paper/)"

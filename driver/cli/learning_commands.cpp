@@ -49,6 +49,7 @@ void addPretrainCommand(CLI::App& app, const CommandLine& commandLine) {
 void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
   struct Options {
     PerceiveOptions run;
+    std::vector<std::string> pretrained;
     int seeds = 0;
     bool helpConfig = false, noPlot = false;
   };
@@ -59,9 +60,12 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
   command->add_option("--train", options->run.train, "Labelled training data set (DIR/train.h5)");
   command->add_option("--test", options->run.tests, "Test data sets (DIR/test1.h5 ...)")
       ->expected(1, -1);
-  command->add_option("--pretrained", options->run.pretrained,
-                      "Weights file of `driver pretrain` (RUN/encoder.json); without it only the "
-                      "baseline is trained");
+  command
+      ->add_option("--pretrained", options->pretrained,
+                   "Weights file of `driver pretrain` (RUN/encoder.json), or NAME=FILE for an "
+                   "agent named NAME (several: one agent each); without any only the baseline "
+                   "is trained")
+      ->expected(1, -1);
   command->add_option("--out", options->run.out, "Run folder (log.jsonl, summary.json, PNGs)");
   command
       ->add_option("--config", options->run.configPath,
@@ -82,6 +86,7 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
       throw std::runtime_error("perceive: --test FILE... is required");
     if (options->run.out.empty()) throw std::runtime_error("perceive: --out RUN is required");
     if (options->seeds > 0) options->run.seeds = options->seeds;
+    options->run.pretrained = parsePretrainedAgents(options->pretrained);
     options->run.commandLine = commandLine;
     options->run.plot = !options->noPlot;
     const RunLock lock(options->run.out, commandLine);  // one perceive per RUN folder

@@ -1,15 +1,19 @@
-// `driver perceive`: the obstacle-perception task of docs/paper.md section 5.
+// `driver perceive`: the obstacle-perception task of docs/paper.md section 5, and the other
+// perception targets a data set's columns give (config `target`).
 //
-// A window of w frames (default 100 = 10 time units) of raw pressures estimates the obstacle's y
-// at the window's last frame minus labelLag frames (default 100 = 10 units before the window's
-// end). Two agents are trained identically - same head initialisation, same batches in the same
-// order, same optimiser - and differ only in the encoder + GRU: "pretrained" starts from the
-// weights file of `driver pretrain`, "baseline" from the random initialisation of the same seed.
-// Both are scored on every test set at every evaluation step. RUN/ receives
+// A window of w frames (default 100 = 10 time units) of raw pressures estimates the target at the
+// window's last frame minus labelLag frames (default: the obstacle's y 10 units before the
+// window's end). Agents are trained identically - same head initialisation, same batches in the
+// same order, same optimiser - and differ only in the encoder + GRU: each pretrained agent starts
+// from a weights file of `driver pretrain`, "baseline" from the random initialisation of the same
+// seed. Labels may be limited to the first labelUnits of the training set (a label budget), whose
+// last validationFraction selects the step that is reported. Every agent is scored on every test
+// set at every evaluation step. RUN/ receives
 //   log.jsonl         one line per (evaluation step, agent, seed)
-//   summary.json      per agent and seed: minimum mean test MSE (+ step, RMSE); mean and spread
-//                     over seeds; the ratio baseline / pretrained
-//   predictions.json  inferred vs real obstacle y on each test set at each agent's best step
+//   summary.json      per agent and seed: the test MSE at the step selected on validation and
+//                     the minimum over training (+ steps); means and spreads over seeds; the
+//                     ratios baseline / pretrained
+//   predictions.json  inferred vs real target on each test set at each agent's selected step
 //   <agent>_seed<k>.json  final weights of each agent
 //   manifest.json     config, seeds, versions, git revision, data sets
 //   errors.png, trajectories.png   tools/plot_perceive.py
@@ -29,12 +33,17 @@ namespace perceptfoam {
 struct PerceiveConfig {
   int window = 100;
   int labelLag = 100;
+  std::string target = "obstacle_y";
+  bool standardiseLabels = false;
+  double labelUnits = 0;  // 0: the whole training set is labelled
+  double validationFraction = 0;
   std::vector<int> head = {1};
   std::string headActivation = "relu";
   int batchSize = 64;
   int chunks = 8;
   int steps = 2000;
   double learningRate = 1e-3;
+  double encoderLearningRate = 0;  // 0: learningRate
   double weightDecay = 0;
   double gradClip = 1.0;
   bool trainEncoder = true;
@@ -53,10 +62,20 @@ PerceiveConfig loadPerceiveConfig(const std::string& path);
 // The field table: parsing, toJson, --help-config and docs/config.md come from it.
 const ConfigSchema<PerceiveConfig>& perceiveConfigSchema();
 
+// A pretrained agent: its name in the logs (e.g. "pretrained", "h10") and its weights file.
+struct PretrainedAgent {
+  std::string name;
+  std::string weights;
+};
+
+// `--pretrained` values: "FILE" (the agent "pretrained") or "NAME=FILE". Throws TrainingError on
+// an empty or repeated name, or the name "baseline".
+std::vector<PretrainedAgent> parsePretrainedAgents(const std::vector<std::string>& values);
+
 struct PerceiveOptions {
   std::string train;
   std::vector<std::string> tests;
-  std::string pretrained;  // empty: baseline only
+  std::vector<PretrainedAgent> pretrained;  // empty: baseline only
   std::string out;
   std::string configPath;
   int seeds = 0;  // > 0 overrides the config
@@ -66,15 +85,18 @@ struct PerceiveOptions {
 };
 
 struct PerceiveAgentResult {
-  std::vector<double> minTestMse;  // per seed
+  std::vector<double> minTestMse;  // per seed: the minimum over training (the paper's figure)
   std::vector<int> minStep;
+  // per seed: at the step of minimum validation MSE (without validation: the minimum's step)
+  std::vector<double> selectedTestMse;
+  std::vector<int> selectedStep;
   std::vector<double> finalTrainMse;
-  double mean = 0, spread = 0;  // over seeds (spread: sample standard deviation)
+  double mean = 0, spread = 0;  // of minTestMse over seeds (spread: sample standard deviation)
 };
 
 struct PerceiveResult {
-  std::map<std::string, PerceiveAgentResult> agents;  // "pretrained", "baseline"
-  double ratio = 0;  // mean baseline / mean pretrained (0 without a pretrained agent)
+  std::map<std::string, PerceiveAgentResult> agents;  // the pretrained agents' names, "baseline"
+  double ratio = 0;  // mean baseline / mean first pretrained agent (0 without one)
   double wallSeconds = 0;
 };
 

@@ -145,11 +145,14 @@ learning::PretrainStats evaluate(const learning::PerceptionNet<float>& net,
     const learning::PretrainStats s = learning::pretrain_evaluate(net, batch, mode, ema);
     total.loss += s.loss * double(n), total.cosine1 += s.cosine1 * double(n);
     total.cosine2 += s.cosine2 * double(n), total.collapse += s.collapse * double(n);
+    total.persistence1 += s.persistence1 * double(n);
+    total.persistence2 += s.persistence2 * double(n);
     done += n;
   }
   if (done) {
     total.loss /= double(done), total.cosine1 /= double(done);
     total.cosine2 /= double(done), total.collapse /= double(done);
+    total.persistence1 /= double(done), total.persistence2 /= double(done);
   }
   return total;
 }
@@ -318,7 +321,12 @@ PretrainResult runPretrain(const PretrainOptions& options) {
     line["val_cos1"] = v.cosine1;
     line["val_cos2"] = v.cosine2;
     line["val_collapse"] = v.collapse;
+    // The persistence forecast z_{t+k} = z_t under the same encoder: a task it nearly solves
+    // needs no dynamics (docs/pretrain-perceive.md).
+    line["val_persistence_cos1"] = v.persistence1;
+    line["val_persistence_cos2"] = v.persistence2;
     result.validationLoss = v.loss;
+    result.validation = v;
     validationSeconds += validationClock.seconds();
   };
   if (step == 0) {  // the untrained network: where the curves start
@@ -400,6 +408,11 @@ PretrainResult runPretrain(const PretrainOptions& options) {
       {"steps", step},
       {"trainLoss", result.trainLoss},
       {"validationLoss", validationStarts.empty() ? json(nullptr) : json(result.validationLoss)},
+      {"validationCosines",
+       validationStarts.empty()
+           ? json(nullptr)
+           : json{{"learned", {result.validation.cosine1, result.validation.cosine2}},
+                  {"persistence", {result.validation.persistence1, result.validation.persistence2}}}},
       {"collapse", result.collapse},
       {"wallSeconds", result.wallSeconds},
       {"stepsThisRun", step - startStep},
@@ -412,6 +425,11 @@ PretrainResult runPretrain(const PretrainOptions& options) {
     const std::string problem = runPlotScript("plot_pretrain.py", {lossPath, file("loss.png")});
     if (!problem.empty()) progress << "pretrain: warning: no loss.png (" << problem << ")\n";
   }
+  if (!validationStarts.empty())
+    progress << "pretrain: validation cosines t+" << config.horizon << ", t+"
+             << 2 * config.horizon << ": learned " << result.validation.cosine1 << ", "
+             << result.validation.cosine2 << "; persistence (z_t) " << result.validation.persistence1
+             << ", " << result.validation.persistence2 << "\n";
   progress << "pretrain: wrote " << file("encoder.json") << " after " << step << " steps in "
            << formatDuration(result.wallSeconds) << " (" << result.stepsPerSecond << " steps/s)\n";
   return result;

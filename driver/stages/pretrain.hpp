@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "driver/core/config_schema.hpp"
+#include "learning/pretrain.h"
 
 namespace perceptfoam {
 
@@ -69,6 +70,7 @@ struct PretrainResult {
   int steps = 0;
   bool finished = false;
   double trainLoss = 0, validationLoss = 0, collapse = 0;
+  learning::PretrainStats validation;  // the last validation: cosines, persistence's beside them
   double wallSeconds = 0, stepsPerSecond = 0;
 };
 

@@ -30,6 +30,8 @@ Series loadSeries(const std::string& path, int taps) {
   s.name = std::filesystem::path(path).stem().string();
   s.time = data.time;
   s.obstacleY = data.obstacleY;
+  s.obstacleCl = data.obstacleCl;
+  s.agentCd = data.agentCd;
   s.manifest = data.manifest;
   const auto n = static_cast<Eigen::Index>(data.size());
   // Row-major (samples, taps) is column-major (taps, samples): the same memory.

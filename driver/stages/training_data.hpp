@@ -24,6 +24,8 @@ struct Series {
   learning::Mat<float> p;
   std::vector<double> time;
   std::vector<double> obstacleY;
+  std::vector<double> obstacleCl;  // the obstacle's lift: the phase of its shedding
+  std::vector<double> agentCd;
   double sampleInterval = 0;
   nlohmann::json manifest;
   int frames() const { return static_cast<int>(p.cols()); }

@@ -280,7 +280,7 @@ TEST(Perceive, BothAgentsLoggedAndTheirErrorFalls) {
   PerceiveOptions o;
   o.train = folder.file("train.h5");
   o.tests = {folder.file("test1.h5"), folder.file("test2.h5")};
-  o.pretrained = folder.file("pre/encoder.json");
+  o.pretrained = {{"pretrained", folder.file("pre/encoder.json")}};
   o.out = folder.file("perceive");
   o.configPath = writeConfig(folder, "perceive.json", tinyPerceiveConfig());
   o.progress = &log;
@@ -335,6 +335,192 @@ TEST(Perceive, BothAgentsLoggedAndTheirErrorFalls) {
   }
 }
 
+// The log lines of one (agent, seed), in step order.
+std::vector<json> linesOf(const std::vector<json>& lines, const std::string& agent, int seed) {
+  std::vector<json> out;
+  for (const json& l : lines)
+    if (l["agent"] == agent && l["seed"] == seed) out.push_back(l);
+  return out;
+}
+
+TEST(Perceive, LabelBudgetAndValidationSliceSelectTheReportedStep) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 500, 0.3);
+  writeWave(folder.file("test1.h5"), 150, 2.1);
+  PerceiveOptions o;
+  o.train = folder.file("train.h5");
+  o.tests = {folder.file("test1.h5")};
+  o.out = folder.file("perceive");
+  o.plot = false;
+  std::ostringstream log;
+  o.progress = &log;
+  json config = tinyPerceiveConfig();
+  config["labelUnits"] = 30;  // 300 of the 500 frames carry labels
+  config["validationFraction"] = 0.2;
+  config["steps"] = 80;
+  config["evalEvery"] = 10;
+  o.configPath = writeConfig(folder, "perceive.json", config);
+  const PerceiveResult r = runPerceive(o);
+
+  // The split in time: windows of 8 frames in [0, 240) train, windows in [240, 300) select.
+  const json manifest = learning::read_json_file(folder.file("perceive/manifest.json"));
+  EXPECT_EQ(manifest["train"]["labelledFrames"], 300);
+  EXPECT_EQ(manifest["train"]["validationFrames"], 60);
+  EXPECT_EQ(manifest["train"]["trainingWindows"], 233);    // starts 0 .. 232
+  EXPECT_EQ(manifest["train"]["validationWindows"], 27);  // starts 240, 242, .. 292
+  const auto lines = readJsonLines(folder.file("perceive/log.jsonl"));
+  const PerceiveAgentResult& b = r.agents.at("baseline");
+  for (int k = 0; k < 2; ++k) {
+    const std::vector<json> mine = linesOf(lines, "baseline", 1 + k);
+    ASSERT_EQ(mine.size(), 9u);  // steps 0, 10, .. 80
+    size_t selected = 0, minimum = 0;
+    for (size_t i = 0; i < mine.size(); ++i) {
+      if (mine[i]["validation_mse"] < mine[selected]["validation_mse"]) selected = i;
+      if (mine[i]["test_mse_mean"] < mine[minimum]["test_mse_mean"]) minimum = i;
+    }
+    EXPECT_EQ(b.selectedStep[size_t(k)], mine[selected]["step"].get<int>());
+    EXPECT_DOUBLE_EQ(b.selectedTestMse[size_t(k)], mine[selected]["test_mse_mean"].get<double>());
+    EXPECT_EQ(b.minStep[size_t(k)], mine[minimum]["step"].get<int>());
+    EXPECT_DOUBLE_EQ(b.minTestMse[size_t(k)], mine[minimum]["test_mse_mean"].get<double>());
+    EXPECT_GE(b.selectedTestMse[size_t(k)], b.minTestMse[size_t(k)]);
+    EXPECT_LT(mine[selected]["validation_mse"].get<double>(),
+              0.5 * mine[0]["validation_mse"].get<double>());  // it learned, on unseen windows
+  }
+  const json summary = learning::read_json_file(folder.file("perceive/summary.json"));
+  EXPECT_DOUBLE_EQ(summary["agents"]["baseline"]["selectedTestMseMean"].get<double>(),
+                   (b.selectedTestMse[0] + b.selectedTestMse[1]) / 2);
+
+  config["labelUnits"] = 60;  // the set holds 50 units
+  o.configPath = writeConfig(folder, "perceive.json", config);
+  EXPECT_NE(errorOf([&] { runPerceive(o); })
+                .find("perceive.json: field 'labelUnits' = 60 exceeds the 50 time units of"),
+            std::string::npos);
+}
+
+TEST(Perceive, PretrainedAgentsShareOneBaselineAndItsBatches) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 400, 0.3);
+  writeWave(folder.file("test1.h5"), 120, 2.1);
+  std::ostringstream log;
+  runPretrain(pretrainOptions(folder.file("train.h5"), folder.file("pre"),
+                              writeConfig(folder, "pretrain.json", tinyPretrainConfig()), log));
+  const std::string weights = folder.file("pre/encoder.json");
+  PerceiveOptions o;
+  o.train = folder.file("train.h5");
+  o.tests = {folder.file("test1.h5")};
+  o.plot = false;
+  o.progress = &log;
+  json config = tinyPerceiveConfig();
+  config["seeds"] = 1;
+  config["encoderLearningRate"] = 1e-12;  // the encoder and GRU stay as pretrained
+  o.configPath = writeConfig(folder, "perceive.json", config);
+  o.pretrained = parsePretrainedAgents({weights});
+  o.out = folder.file("one");
+  runPerceive(o);
+  o.pretrained = parsePretrainedAgents({"h1=" + weights, "h10=" + weights});
+  o.out = folder.file("two");
+  const PerceiveResult r = runPerceive(o);
+  ASSERT_EQ(r.agents.size(), 3u);
+
+  const auto one = readJsonLines(folder.file("one/log.jsonl"));
+  const auto two = readJsonLines(folder.file("two/log.jsonl"));
+  EXPECT_EQ(linesOf(one, "baseline", 1), linesOf(two, "baseline", 1));  // the same baseline
+  auto renamed = linesOf(one, "pretrained", 1);
+  for (json& l : renamed) l["agent"] = "h1";
+  EXPECT_EQ(renamed, linesOf(two, "h1", 1));  // each agent trains on the same batches
+  for (json& l : renamed) l["agent"] = "h10";
+  EXPECT_EQ(renamed, linesOf(two, "h10", 1));
+  const json summary = learning::read_json_file(folder.file("two/summary.json"));
+  EXPECT_DOUBLE_EQ(summary["ratios"]["h10"]["minimum"]["ofMeans"].get<double>(),
+                   r.agents.at("baseline").mean / r.agents.at("h10").mean);
+
+  // Two learning rates: the encoder barely moves at 1e-12, the head learns at 3e-3.
+  const json before = learning::read_json_file(weights);
+  const json after = learning::read_json_file(folder.file("two/h1_seed1.json"));
+  const auto maxChange = [&](const std::string& key) {
+    double m = 0;
+    for (size_t i = 0; i < before[key]["data"].size(); ++i)
+      m = std::max(m, std::abs(before[key]["data"][i].get<double>() -
+                               after[key]["data"][i].get<double>()));
+    return m;
+  };
+  EXPECT_LT(maxChange("encoder.0.weight"), 1e-6);
+  EXPECT_LT(maxChange("gru.weight_hh_l0"), 1e-6);
+  EXPECT_LT(r.agents.at("h1").minTestMse[0], 0.5 * linesOf(two, "h1", 1)[0]["test_mse_mean"].get<double>());
+
+  EXPECT_NE(errorOf([&] { parsePretrainedAgents({"baseline=" + weights}); }).find("'baseline'"),
+            std::string::npos);
+  EXPECT_NE(errorOf([&] { parsePretrainedAgents({weights, weights}); })
+                .find("two --pretrained agents are named 'pretrained'"),
+            std::string::npos);
+}
+
+TEST(Perceive, EachTargetFollowsItsDefinitionAndIsLearned) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 600, 0.3);
+  writeWave(folder.file("test1.h5"), 150, 2.1);
+  const DataSet test = waveDataSet(150, 2.1);
+  // Each target at frame f of the test set, from its definition (NaN where it has none).
+  const auto expected = [&](const std::string& target, size_t f) {
+    if (target == "obstacle_y") return test.obstacleY[f];
+    if (target == "obstacle_cl") return test.obstacleCl[f];
+    if (target == "obstacle_velocity")
+      return (f == 0 || f + 1 >= test.size())
+                 ? NAN
+                 : (test.obstacleY[f + 1] - test.obstacleY[f - 1]) / 0.2;
+    double sum = 0;  // agent_cd_forecast: the mean Cd of the 10 frames (1 unit) after f
+    if (f + 10 >= test.size()) return double(NAN);
+    for (size_t j = 1; j <= 10; ++j) sum += test.agentCd[f + j];
+    return sum / 10;
+  };
+  for (const std::string target :
+       {"obstacle_y", "obstacle_velocity", "obstacle_cl", "agent_cd_forecast"}) {
+    PerceiveOptions o;
+    o.train = folder.file("train.h5");
+    o.tests = {folder.file("test1.h5")};
+    o.out = folder.file(target);
+    o.plot = false;
+    std::ostringstream log;
+    o.progress = &log;
+    json config = tinyPerceiveConfig();
+    config["target"] = target;
+    config["labelLag"] = target == "agent_cd_forecast" ? 0 : 4;
+    config["standardiseLabels"] = true;
+    config["seeds"] = 1;
+    config["steps"] = 150;
+    config["evalEvery"] = 25;
+    config["head"] = {16, 1};
+    o.configPath = writeConfig(folder, target + ".json", config);
+    runPerceive(o);
+
+    const json predictions = learning::read_json_file(folder.file(target + "/predictions.json"));
+    const json& t1 = predictions["tests"]["test1"];
+    const std::vector<double> labels =
+        target == "obstacle_y" ? std::vector<double>() : t1["label"].get<std::vector<double>>();
+    const std::vector<double> times = t1["label_time"];
+    ASSERT_FALSE(times.empty()) << target;
+    for (size_t i = 0; i < times.size(); ++i) {
+      const size_t f = size_t(std::lround((times[i] - 50.0) / 0.1));
+      const double want = expected(target, f);
+      ASSERT_TRUE(std::isfinite(want)) << target << " scored a window without a label";
+      if (!labels.empty()) {
+        EXPECT_NEAR(labels[i], want, 1e-5 * (1 + std::abs(want))) << target;
+      }
+    }
+    const json summary = learning::read_json_file(folder.file(target + "/summary.json"));
+    EXPECT_EQ(summary["target"]["name"], target);
+    // Learned: the training error (in the target's units) is well under that of predicting the
+    // training labels' mean, their variance. (Whether it carries over to another phase of the
+    // signal is the perception study's question, not this test's.)
+    const double labelStd = summary["target"]["labelStd"];
+    EXPECT_GT(labelStd, 0.01) << target;
+    EXPECT_LT(summary["agents"]["baseline"]["finalTrainMseMean"].get<double>(),
+              0.5 * labelStd * labelStd)
+        << target << "\n"
+        << log.str();
+  }
+}
+
 TEST(Perceive, BadInputGivesErrorsNamingTheFile) {
   TempFolder folder;
   writeWave(folder.file("train.h5"), 200, 0.3);
@@ -361,13 +547,13 @@ TEST(Perceive, BadInputGivesErrorsNamingTheFile) {
   o.tests = {folder.file("test9.h5")};
   EXPECT_EQ(errorOf([&] { runPerceive(o); }), folder.file("test9.h5") + ": data set not found");
   o.tests = {folder.file("test1.h5")};
-  o.pretrained = folder.file("nope/encoder.json");
+  o.pretrained = {{"pretrained", folder.file("nope/encoder.json")}};
   EXPECT_EQ(errorOf([&] { runPerceive(o); }),
             folder.file("nope/encoder.json") + ": pretrained weights file not found");
   EXPECT_EQ(errorOf([&] {
               parsePerceiveConfig({{"head", {32, 2}}}, "p.json");
             }),
-            "p.json: field 'head' = [32,2] must end with 1 (the obstacle's y)");
+            "p.json: field 'head' = [32,2] must end with 1 (the target)");
   EXPECT_EQ(errorOf([&] {
               parsePerceiveConfig({{"head", {0, 1}}}, "p.json");
             }),

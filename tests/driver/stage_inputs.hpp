@@ -23,7 +23,8 @@ inline double waveObstacleY(double t, double phase) {
 // A travelling wave round the cylinder whose shape carries the obstacle position `delay` frames
 // late, the way the wake carries it to the agent: `frames` samples 0.1 apart from t = 50,
 // p_i(t) = cos(2 pi i / taps - 2 t) + y(t - delay) cos(4 pi i / taps) + noise; obstacle_y holds
-// y(t).
+// y(t), agent_cd 1.4 + 0.2 y(t - delay), obstacle_cl cos(2 pi t / 3.1 + 2 phase) (in step with
+// y's faster sine).
 inline DataSet waveDataSet(int frames, double phase = 0.3, int delay = 4, size_t taps = 200) {
   DataSet d;
   d.nTaps = taps;
@@ -33,11 +34,11 @@ inline DataSet waveDataSet(int frames, double phase = 0.3, int delay = 4, size_t
     d.time.push_back(t);
     d.obstacleY.push_back(waveObstacleY(t, phase));
     d.agentY.push_back(0);
-    d.agentCd.push_back(1.4);
+    const double late = waveObstacleY(t - 0.1 * delay, phase);
+    d.agentCd.push_back(1.4 + 0.2 * late);  // the wake's drag follows the obstacle, late
     d.agentCl.push_back(0);
     d.obstacleCd.push_back(1.3);
-    d.obstacleCl.push_back(0);
-    const double late = waveObstacleY(t - 0.1 * delay, phase);
+    d.obstacleCl.push_back(std::cos(2 * M_PI * t / 3.1 + 2 * phase));  // a shedding phase
     for (size_t i = 0; i < taps; ++i) {
       const double a = 2 * M_PI * double(i) / double(taps);
       d.p.push_back(float(std::cos(a - 2 * t) + late * std::cos(2 * a) + 0.05 * rng.normal()));

@@ -1,0 +1,111 @@
+#!/usr/bin/env python3
+"""tools/perception_study.py: the statistics on known answers, then a whole tiny study with the real
+driver on committed data (plan, run, resume of one job, analyse).
+
+    perception_study_test.py DRIVER
+"""
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+root = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(root / "tools"))
+import perception_study as study  # noqa: E402
+
+failures = []
+
+
+def check(condition, what):
+    if not condition:
+        failures.append(what)
+        print(f"FAIL: {what}")
+
+
+def near(a, b, tol=1e-4):
+    return abs(a - b) <= tol * max(1.0, abs(b))
+
+
+# ---- Known answers ----
+# d = log ratios 0.1 .. 0.5: mean 0.3, sd 0.158114, se 0.0707107, t = 4.2426 on 4 df.
+base = [math.exp(x) for x in (0.1, 0.2, 0.3, 0.4, 0.5)]
+s = study.cell_statistics(base, [1.0] * 5)
+check(near(s["ratio"], math.exp(0.3)), f"ratio {s['ratio']}")
+check(near(s["p"], 0.013236, 1e-3), f"paired t p {s['p']} (t = 4.2426, 4 df: 0.01324)")
+check(near(s["p_wilcoxon"], 2 / 32), f"Wilcoxon p {s['p_wilcoxon']} (all 5 positive: 2/32)")
+half = 2.776445 * 0.158114 / math.sqrt(5)
+check(near(s["ci95"][0], math.exp(0.3 - half)) and near(s["ci95"][1], math.exp(0.3 + half)),
+      f"ci95 {s['ci95']}")
+# No effect: a ratio of 1 and an interval across it.
+s = study.cell_statistics([1.0, 2.0, 3.0], [1.1, 1.8, 3.1])
+check(s["ci95"][0] < 1 < s["ci95"][1], f"no-effect interval {s['ci95']}")
+check(study.holm([0.01, 0.04, 0.03]) == [0.03, 0.06, 0.06], f"holm {study.holm([0.01, 0.04, 0.03])}")
+
+# ---- A tiny study on committed data ----
+driver = sys.argv[1]
+plan = {
+    "data": str(root / "data/reduced"), "train": "test1.h5", "tests": ["test2.h5", "test3.h5"],
+    "horizons": [1, 3], "seeds": [1, 2],
+    "pretrain": {"window": 20, "batchSize": 16, "chunks": 2, "steps": 20, "logEvery": 10,
+                 "checkpointEvery": 10, "validationFraction": 0.1, "validationWindows": 64},
+    "perceive": {"window": 20, "labelLag": 25, "batchSize": 16, "chunks": 2, "steps": 20,
+                 "evalEvery": 5, "evalStride": 10, "trainEvalWindows": 64,
+                 "validationFraction": 0.2, "seeds": 1},
+    "protocols": {"full": {"trainEncoder": True}, "probe": {"trainEncoder": False}},
+    "label_units": [40, 100],
+    "paper_ratio": 1.61,
+}
+with tempfile.TemporaryDirectory() as tmp:
+    folder = Path(tmp) / "study"
+    plan_file = Path(tmp) / "plan.json"
+    plan_file.write_text(json.dumps(plan))
+    tool = [sys.executable, str(root / "tools/perception_study.py")]
+    run = lambda *a: subprocess.run(tool + list(a), capture_output=True, text=True)  # noqa: E731
+    r = run("plan", str(folder), "--plan", str(plan_file))
+    check(r.returncode == 0, f"plan: {r.stderr}")
+    r = run("run", str(folder), "--driver", driver, "--jobs", "2")
+    check(r.returncode == 0 and "12/12 jobs done" in r.stdout, f"run: {r.stdout}\n{r.stderr}")
+    # Resume: a lost result is made again, and nothing else.
+    (folder / "perceive/probe_100_seed2/summary.json").unlink()
+    before = len((folder / "progress.jsonl").read_text().splitlines())
+    r = run("run", str(folder), "--driver", driver)
+    events = [json.loads(l) for l in (folder / "progress.jsonl").read_text().splitlines()][before:]
+    check([e["job"] for e in events if e["event"] == "start"] == ["perceive probe 100 units seed 2"],
+          f"resume ran {events}")
+    # A changed protocol is refused in the same folder.
+    plan_file.write_text(json.dumps(dict(plan, seeds=[1, 2, 3])))
+    r = run("plan", str(folder), "--plan", str(plan_file))
+    check(r.returncode != 0 and "another plan" in r.stderr, f"changed plan: {r.stderr}")
+
+    out = Path(tmp) / "results"
+    r = run("analyse", str(folder), "--out", str(out))
+    check(r.returncode == 0, f"analyse: {r.stderr}")
+    summary = json.loads((out / "summary.json").read_text())
+    check(summary["complete"], "summary complete")
+    cells = summary["cells"]
+    check(len(cells) == 2 * 2 * 2, f"{len(cells)} cells (2 h x 2 protocols x 2 budgets)")
+    for c in cells:
+        for key in ("horizon", "protocol", "label_units", "seeds", "baseline_mse",
+                    "pretrained_mse", "ratio", "ci95", "p"):
+            check(key in c, f"cell field {key}")
+        # The cell's numbers are the runs' own: the seed's summary, its agent, its endpoint.
+        per = json.loads((folder / f"perceive/{c['protocol']}_{c['label_units']:g}_seed1"
+                          / "summary.json").read_text())
+        check(c["pretrained_mse"][0] == per["agents"][f"h{c['horizon']}"]["seeds"][0]
+              ["selectedTestMse"], "pretrained_mse is the selected test MSE of agent h")
+        check(c["baseline_mse"][0] == per["agents"]["baseline"]["seeds"][0]["selectedTestMse"],
+              "baseline_mse is the baseline's")
+        check(near(c["ratio"], math.exp(sum(math.log(b / p) for b, p in
+                                            zip(c["baseline_mse"], c["pretrained_mse"])) / 2)),
+              "ratio is the geometric mean of the per-seed ratios")
+        check("p_holm" in c and c["p_holm"] >= c["p"], "Holm-adjusted p")
+    check(len(summary["pretext"]) == 4 and all(len(p["persistence"]) == 2
+                                               for p in summary["pretext"]),
+          "pretext cosines beside persistence for every pretraining run")
+    for png in ("ratio_vs_budget.png", "loss_curves.png", "trajectories.png"):
+        check((out / png).exists() and (out / png).stat().st_size > 10000, png)
+
+print("perception_study: " + ("ok" if not failures else f"{len(failures)} failures"))
+sys.exit(1 if failures else 0)

@@ -1,0 +1,439 @@
+#!/usr/bin/env python3
+"""The perception study of issue 23: does pretraining help the obstacle-perception task, and where?
+
+    perception_study.py plan    STUDY [--plan PLAN.json]   write STUDY/study.json (the protocol)
+    perception_study.py run     STUDY --driver DRIVER [--jobs 2]
+                                run (or resume) every job of the plan, `jobs` at a time
+    perception_study.py status  STUDY                      jobs done, running, left
+    perception_study.py analyse STUDY --out DIR            statistics, figures, DIR/summary.json
+
+The protocol is fixed in study.json before any result exists (the defaults below are the paper-scale
+study; tests pass a tiny plan):
+  - pretraining: for each horizon h and seed k, `driver pretrain` on the whole training set;
+  - fine-tuning: for each protocol (full fine-tuning as the paper, full at a lower encoder learning
+    rate, a linear probe), label budget (the first U units of the training set carry labels) and
+    seed k, one `driver perceive` run with one agent per horizon ("h1", "h10": the encoders of
+    pretraining seed k) and the baseline (random initialisation of seed k), all on the same
+    batches. Its last `validationFraction` of the labelled span selects the reported step.
+  - endpoint (primary): mean test MSE over the test sets at the step of minimum validation MSE;
+    secondary: the paper's minimum over training.
+  - statistics per (h, protocol, budget) cell: per seed d_k = log(baseline_k / pretrained_k);
+    ratio = exp(mean d) with a 95% t interval; paired t test (= one-sample t on d) and Wilcoxon
+    signed-rank (exact), two-sided; Holm's correction over the cells of the primary endpoint.
+A job is done when its summary.json exists; pretraining resumes from its checkpoint, an
+unfinished perceive run starts again. SIGTERM stops the running jobs (resume with `run`).
+"""
+import argparse
+import itertools
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+# The paper-scale protocol (issue 23). Changing it after results exist makes another study.
+DEFAULT_PLAN = {
+    "data": "data/paper",                       # relative to the repository, or absolute
+    "train": "train.h5",                        # 5,000 units, random obstacle motion
+    "tests": ["test1.h5", "test2.h5", "test3.h5", "test4.h5"],
+    "horizons": [1, 10],                        # pretext: predict z_{t+h}, z_{t+2h}
+    "seeds": [1, 2, 3, 4, 5],                   # pretraining seed k pairs with fine-tuning seed k
+    # The reduced study's pretraining (data/pretrained/reduced-h10) with twice the steps for five
+    # times the data; 5% (the last 250 units) held out to score the pretext task and persistence.
+    "pretrain": {"window": 100, "batchSize": 128, "chunks": 4, "steps": 6000,
+                 "learningRate": 1e-3, "validationFraction": 0.05, "validationWindows": 1024,
+                 "logEvery": 100, "checkpointEvery": 500},
+    # The paper's perception task; the same step count for every budget, evaluated every 25 steps
+    # (81 points) on every 10th window (one a time unit).
+    "perceive": {"window": 100, "labelLag": 100, "batchSize": 64, "chunks": 8, "steps": 2000,
+                 "learningRate": 1e-3, "evalEvery": 25, "evalStride": 10,
+                 "trainEvalWindows": 1024, "validationFraction": 0.2, "seeds": 1},
+    "protocols": {
+        "full": {"trainEncoder": True},                                # the paper
+        "full_lowlr": {"trainEncoder": True, "encoderLearningRate": 1e-4},
+        "probe": {"trainEncoder": False},                              # encoder + GRU frozen
+    },
+    "label_units": [250, 1000, 5000],
+    "paper_ratio": 0.0696 / 0.0432,
+}
+
+
+
+def load_plan(study):
+    return json.loads((Path(study) / "study.json").read_text())
+
+
+def data_path(plan, name, root):
+    base = Path(plan["data"])
+    return str((base if base.is_absolute() else Path(root) / base) / name)
+
+
+def pretrain_dir(study, h, seed):
+    return Path(study) / "pretrain" / f"h{h}_seed{seed}"
+
+
+def perceive_dir(study, protocol, units, seed):
+    return Path(study) / "perceive" / f"{protocol}_{units:g}_seed{seed}"
+
+
+def jobs_of(study, plan, root):
+    """Every job of the plan: (name, folder, needs, command builder). Pretraining comes first."""
+    jobs = []
+    train = data_path(plan, plan["train"], root)
+    tests = [data_path(plan, t, root) for t in plan["tests"]]
+    for h, seed in itertools.product(plan["horizons"], plan["seeds"]):
+        folder = pretrain_dir(study, h, seed)
+        config = dict(plan["pretrain"], horizon=h, seed=seed)
+        jobs.append({"name": f"pretrain h{h} seed {seed}", "folder": folder, "config": config,
+                     "needs": [], "kind": "pretrain", "train": train})
+    for protocol, units, seed in itertools.product(plan["protocols"], plan["label_units"],
+                                                   plan["seeds"]):
+        folder = perceive_dir(study, protocol, units, seed)
+        config = dict(plan["perceive"], **plan["protocols"][protocol], labelUnits=units, seed=seed)
+        needs = [pretrain_dir(study, h, seed) for h in plan["horizons"]]
+        jobs.append({"name": f"perceive {protocol} {units:g} units seed {seed}", "folder": folder,
+                     "config": config, "needs": needs, "kind": "perceive", "train": train,
+                     "tests": tests, "horizons": plan["horizons"]})
+    return jobs
+
+
+def done(folder):
+    return (Path(folder) / "summary.json").exists()
+
+
+def command_of(job, driver):
+    folder = Path(job["folder"])
+    config = folder / "config.json"
+    if job["kind"] == "pretrain":
+        cmd = [driver, "pretrain", "--data", job["train"], "--out", str(folder), "--config",
+               str(config), "--no-plot"]
+        if (folder / "checkpoint.json").exists():
+            cmd.append("--resume")
+        return cmd
+    pretrained = [f"h{h}={pretrain_dir(folder.parent.parent, h, job['config']['seed'])}/encoder.json"
+                  for h in job["horizons"]]
+    return [driver, "perceive", "--train", job["train"], "--test", *job["tests"], "--pretrained",
+            *pretrained, "--out", str(folder), "--config", str(config), "--no-plot"]
+
+
+def start_job(job, driver):
+    folder = Path(job["folder"])
+    if job["kind"] == "perceive" and folder.exists():
+        shutil.rmtree(folder)  # an unfinished perceive run starts again
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "config.json").write_text(json.dumps(job["config"], indent=1) + "\n")
+    log = open(folder / "driver.log", "a")
+    return subprocess.Popen(command_of(job, driver), stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def record(study, event):
+    event["time"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    with open(Path(study) / "progress.jsonl", "a") as f:
+        f.write(json.dumps(event) + "\n")
+
+
+def run(args):
+    study = Path(args.study).resolve()
+    plan = load_plan(study)
+    root = Path(__file__).resolve().parent.parent
+    jobs = jobs_of(study, plan, root)
+    running = {}  # pid -> (job, process, start)
+    stopping = []
+
+    def stop(signum, frame):
+        stopping.append(signum)
+        for _, process, _ in running.values():
+            os.killpg(process.pid, signal.SIGTERM)
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    failed = []
+    while not stopping:
+        pending = [j for j in jobs if not done(j["folder"]) and j["name"] not in failed
+                   and all(j is not r[0] for r in running.values())]
+        ready = [j for j in pending if all(done(n) for n in j["needs"])]
+        while ready and len(running) < args.jobs:
+            job = ready.pop(0)
+            process = start_job(job, args.driver)
+            running[process.pid] = (job, process, time.time())
+            record(study, {"event": "start", "job": job["name"]})
+            print(f"study: started {job['name']} ({sum(done(j['folder']) for j in jobs)}"
+                  f"/{len(jobs)} done)", flush=True)
+        if not running:
+            break
+        pid, status = os.wait()
+        if pid not in running:
+            continue
+        job, process, started = running.pop(pid)
+        seconds = time.time() - started
+        code = os.waitstatus_to_exitcode(status)
+        if stopping:
+            break
+        if code == 0 and done(job["folder"]):
+            if job["kind"] == "pretrain":  # encoder.json is final: the checkpoints are not needed
+                for name in ("checkpoint.json", "checkpoint.prev.json"):
+                    (Path(job["folder"]) / name).unlink(missing_ok=True)
+            record(study, {"event": "done", "job": job["name"], "seconds": round(seconds, 1)})
+            print(f"study: finished {job['name']} in {seconds / 60:.1f} min", flush=True)
+        else:
+            failed.append(job["name"])
+            record(study, {"event": "failed", "job": job["name"], "code": code})
+            print(f"study: FAILED {job['name']} (exit {code}; see {job['folder']}/driver.log)",
+                  flush=True)
+    for _, process, _ in running.values():
+        process.wait()
+    left = [j["name"] for j in jobs if not done(j["folder"])]
+    print(f"study: {len(jobs) - len(left)}/{len(jobs)} jobs done"
+          + (" (stopped; `run` resumes)" if stopping else "")
+          + (f"; failed: {', '.join(failed)}" if failed else ""), flush=True)
+    return 1 if failed else 0
+
+
+def status(args):
+    study = Path(args.study)
+    plan = load_plan(study)
+    jobs = jobs_of(study.resolve(), plan, Path(__file__).resolve().parent.parent)
+    finished = [j for j in jobs if done(j["folder"])]
+    started = [j for j in jobs if Path(j["folder"]).exists() and not done(j["folder"])]
+    print(f"study {study}: {len(finished)}/{len(jobs)} jobs done, {len(started)} started")
+    for j in started:
+        log = Path(j["folder"]) / "driver.log"
+        last = log.read_text().strip().splitlines()[-1:] if log.exists() else []
+        print(f"  {j['name']}: {last[0][:150] if last else '(no output yet)'}")
+    return 0
+
+
+def plan_command(args):
+    study = Path(args.study)
+    study.mkdir(parents=True, exist_ok=True)
+    plan = json.loads(Path(args.plan).read_text()) if args.plan else DEFAULT_PLAN
+    target = study / "study.json"
+    if target.exists() and json.loads(target.read_text()) != plan:
+        sys.exit(f"perception_study: {target} holds another plan; a changed protocol is "
+                 "another study (use another folder)")
+    target.write_text(json.dumps(plan, indent=1) + "\n")
+    print(f"study: {target}: {len(jobs_of(study.resolve(), plan, Path('.')))} jobs")
+    return 0
+
+
+# ---- Statistics ----
+
+def cell_statistics(baseline, pretrained):
+    """Per-seed errors of the two arms (paired by seed) -> ratio, interval, tests."""
+    from scipy import stats
+    d = [math.log(b / p) for b, p in zip(baseline, pretrained)]
+    n = len(d)
+    mean = sum(d) / n
+    out = {"seeds": n, "log_ratios": d, "ratio": math.exp(mean)}
+    if n >= 2:
+        sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (n - 1))
+        half = stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n)
+        out["ci95"] = [math.exp(mean - half), math.exp(mean + half)]
+        out["p"] = float(stats.ttest_1samp(d, 0.0).pvalue) if sd > 0 else (
+            0.0 if mean != 0 else 1.0)
+        out["p_wilcoxon"] = float(stats.wilcoxon(d, alternative="two-sided").pvalue) \
+            if any(x != 0 for x in d) else 1.0
+    else:
+        out["ci95"], out["p"], out["p_wilcoxon"] = None, None, None
+    return out
+
+
+def holm(pvalues):
+    """Holm's step-down adjusted p-values, in the given order."""
+    order = sorted(range(len(pvalues)), key=lambda i: pvalues[i])
+    adjusted, running = [0.0] * len(pvalues), 0.0
+    for rank, i in enumerate(order):
+        running = max(running, (len(pvalues) - rank) * pvalues[i])
+        adjusted[i] = min(1.0, running)
+    return adjusted
+
+
+def read_cells(study, plan):
+    """Per (h, protocol, units): the per-seed errors of the pretrained and the baseline arms."""
+    cells, pretext = [], []
+    for h in plan["horizons"]:
+        for seed in plan["seeds"]:
+            s = pretrain_dir(study, h, seed) / "summary.json"
+            if s.exists():
+                summary = json.loads(s.read_text())
+                cos = summary.get("validationCosines") or {}
+                pretext.append({"horizon": h, "seed": seed, "learned": cos.get("learned"),
+                                "persistence": cos.get("persistence"),
+                                "wall_seconds": summary["wallSeconds"]})
+    for h, protocol, units in itertools.product(plan["horizons"], plan["protocols"],
+                                                plan["label_units"]):
+        arms = {"seeds": [], "selected": {"baseline": [], "pretrained": []},
+                "minimum": {"baseline": [], "pretrained": []}, "wall_seconds": 0.0}
+        for seed in plan["seeds"]:
+            s = perceive_dir(study, protocol, units, seed) / "summary.json"
+            if not s.exists():
+                continue
+            summary = json.loads(s.read_text())
+            agents = summary["agents"]
+            arms["seeds"].append(seed)
+            for endpoint, key in (("selected", "selectedTestMse"), ("minimum", "minTestMse")):
+                arms[endpoint]["baseline"].append(agents["baseline"]["seeds"][0][key])
+                arms[endpoint]["pretrained"].append(agents[f"h{h}"]["seeds"][0][key])
+            arms["wall_seconds"] += summary["wallSeconds"]
+        cells.append({"horizon": h, "protocol": protocol, "label_units": units, **arms})
+    return cells, pretext
+
+
+def analyse(args):
+    study = Path(args.study)
+    plan = load_plan(study)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    raw, pretext = read_cells(study, plan)
+    cells = []
+    for c in raw:
+        if len(c["seeds"]) == 0:
+            continue
+        sel = cell_statistics(c["selected"]["baseline"], c["selected"]["pretrained"])
+        mini = cell_statistics(c["minimum"]["baseline"], c["minimum"]["pretrained"])
+        cells.append({
+            "horizon": c["horizon"], "protocol": c["protocol"], "label_units": c["label_units"],
+            "seeds": c["seeds"], "endpoint": "test MSE at the validation-selected step (D^2)",
+            "baseline_mse": c["selected"]["baseline"], "pretrained_mse": c["selected"]["pretrained"],
+            "ratio": sel["ratio"], "ci95": sel["ci95"], "p": sel["p"],
+            "p_wilcoxon": sel["p_wilcoxon"], "log_ratios": sel["log_ratios"],
+            "minimum_over_training": {
+                "baseline_mse": c["minimum"]["baseline"],
+                "pretrained_mse": c["minimum"]["pretrained"], "ratio": mini["ratio"],
+                "ci95": mini["ci95"], "p": mini["p"], "p_wilcoxon": mini["p_wilcoxon"]},
+            "wall_seconds": c["wall_seconds"]})
+    tested = [i for i, c in enumerate(cells) if c["p"] is not None]
+    for i, adjusted in zip(tested, holm([cells[i]["p"] for i in tested])):
+        cells[i]["p_holm"] = adjusted
+    summary = {"study": str(study), "plan": plan, "cells": cells, "pretext": pretext,
+               "paper_ratio": plan["paper_ratio"],
+               "complete": all(len(c["seeds"]) == len(plan["seeds"]) for c in raw)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print(table(summary))
+    if not args.no_plot:
+        plot(summary, study, plan, out)
+    return 0
+
+
+def table(summary):
+    lines = ["| h | protocol | label units | seeds | baseline MSE | pretrained MSE | ratio | 95% CI"
+             " | p (t) | p (Wilcoxon) | p (Holm) | ratio of minima |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in summary["cells"]:
+        mean = lambda v: sum(v) / len(v)  # noqa: E731
+        ci = "-" if c["ci95"] is None else f"[{c['ci95'][0]:.2f}, {c['ci95'][1]:.2f}]"
+        fmt = lambda p: "-" if p is None else f"{p:.3f}"  # noqa: E731
+        lines.append(
+            f"| {c['horizon']} | {c['protocol']} | {c['label_units']:g} | {len(c['seeds'])} | "
+            f"{mean(c['baseline_mse']):.4f} | {mean(c['pretrained_mse']):.4f} | {c['ratio']:.2f} |"
+            f" {ci} | {fmt(c['p'])} | {fmt(c['p_wilcoxon'])} | {fmt(c.get('p_holm'))} | "
+            f"{c['minimum_over_training']['ratio']:.2f} |")
+    return "\n".join(lines)
+
+
+def plot(summary, study, plan, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    # The ratio against the label budget, one line per (h, protocol), the paper's 1.61 beside it.
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for h, protocol in itertools.product(plan["horizons"], plan["protocols"]):
+        mine = sorted((c for c in summary["cells"] if c["horizon"] == h
+                       and c["protocol"] == protocol), key=lambda c: c["label_units"])
+        if not mine:
+            continue
+        x = [c["label_units"] for c in mine]
+        y = [c["ratio"] for c in mine]
+        lo = [c["ratio"] - (c["ci95"] or [c["ratio"]] * 2)[0] for c in mine]
+        hi = [(c["ci95"] or [c["ratio"]] * 2)[1] - c["ratio"] for c in mine]
+        ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=f"h = {h}, {protocol}")
+    ax.axhline(plan["paper_ratio"], color="k", ls="--", lw=1, label="paper (1.61)")
+    ax.axhline(1.0, color="grey", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel("labelled time units")
+    ax.set_ylabel("baseline / pretrained test MSE (selected step)")
+    ax.set_title("What pretraining buys: ratio with 95% interval over seeds")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "ratio_vs_budget.png", dpi=120)
+    plt.close(fig)
+
+    # The paper's loss curves: full fine-tuning on every label, train and test, each arm's seeds.
+    units = max(plan["label_units"])
+    protocol = "full" if "full" in plan["protocols"] else next(iter(plan["protocols"]))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for seed in plan["seeds"]:
+        log = perceive_dir(study, protocol, units, seed) / "log.jsonl"
+        if not log.exists():
+            continue
+        lines = [json.loads(l) for l in log.read_text().splitlines()]
+        for i, agent in enumerate(["baseline"] + [f"h{h}" for h in plan["horizons"]]):
+            mine = [l for l in lines if l["agent"] == agent]
+            steps = [l["step"] for l in mine]
+            for ax, key in zip(axes, ("train_mse", "test_mse_mean")):
+                ax.plot(steps, [l[key] for l in mine], color=f"C{i}", lw=0.8, alpha=0.7,
+                        label=agent if seed == plan["seeds"][0] else None)
+    for ax, title in zip(axes, ("train MSE", "mean test MSE")):
+        ax.set_yscale("log")
+        ax.set_xlabel("step")
+        ax.set_title(f"{title} ({protocol}, {units:g} labelled units)")
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("MSE (D^2)")
+    fig.tight_layout()
+    fig.savefig(out / "loss_curves.png", dpi=120)
+    plt.close(fig)
+
+    # Inferred vs real obstacle trajectories on the test sets (first seed, selected steps).
+    predictions = perceive_dir(study, protocol, units, plan["seeds"][0]) / "predictions.json"
+    if predictions.exists():
+        p = json.loads(predictions.read_text())
+        tests = list(p["tests"])
+        fig, axes = plt.subplots(len(tests), 1, figsize=(10, 2.2 * len(tests)), squeeze=False)
+        for ax, name in zip(axes[:, 0], tests):
+            t = p["tests"][name]
+            ax.plot(t["time"], t["obstacle_y"], color="k", lw=1.2, label="real")
+            for i, agent in enumerate(["baseline"] + [f"h{h}" for h in plan["horizons"]]):
+                if agent in p["agents"]:
+                    ax.plot(t["label_time"], p["agents"][agent][0]["prediction"][name],
+                            color=f"C{i}", lw=0.8, label=agent)
+            ax.set_ylabel(f"{name}: y / D")
+        axes[0, 0].legend(fontsize=8, ncol=4)
+        axes[-1, 0].set_xlabel("time")
+        fig.tight_layout()
+        fig.savefig(out / "trajectories.png", dpi=110)
+        plt.close(fig)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan")
+    p.add_argument("study")
+    p.add_argument("--plan", help="a plan JSON instead of the paper-scale default")
+    p.set_defaults(func=plan_command)
+    p = sub.add_parser("run")
+    p.add_argument("study")
+    p.add_argument("--driver", required=True)
+    p.add_argument("--jobs", type=int, default=2)
+    p.set_defaults(func=run)
+    p = sub.add_parser("status")
+    p.add_argument("study")
+    p.set_defaults(func=status)
+    p = sub.add_parser("analyse")
+    p.add_argument("study")
+    p.add_argument("--out", required=True)
+    p.add_argument("--no-plot", action="store_true")
+    p.set_defaults(func=analyse)
+    args = parser.parse_args()
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

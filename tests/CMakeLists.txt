@@ -18,6 +18,10 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/perception_study_test.py
                    $<TARGET_FILE:driver>)
   set_tests_properties(tools.perception_study PROPERTIES LABELS driver)
+  # tools/pack_run_folder.sh (how an rl campaign crosses sessions) on a fabricated output folder.
+  add_test(NAME tools.pack_run_folder
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/pack_run_folder_test.sh)
+  set_tests_properties(tools.pack_run_folder PROPERTIES LABELS driver)
   # tools/compare_cases.py and tools/rl_table.py on a fabricated samples.h5 / summary.json.
   add_test(NAME tools.compare_cases
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/compare_cases_test.py)

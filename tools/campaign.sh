@@ -20,7 +20,9 @@
 #                    `pack` keeps the study folder without the fine-tuned weights
 #   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the horizon-10
 #                    encoder) and baseline, 5 seeds each, one process per core; then the random
-#                    (3 seeds) and stationary references over the same developed flow
+#                    (3 seeds) and stationary references over the same developed flow.
+#                    ARMS=references runs only the references (one core), ARMS=learners only the
+#                    learners; `pack` keeps runs/rl-paperSmall/out (tools/pack_run_folder.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -51,8 +53,14 @@ command_of() {
     rl-paperSmall)
       weights=${WEIGHTS:-$root/data/pretrained/reduced-h10/encoder.json}
       rl="$bin/driver rl --preset paperSmall --out $runs/out --weights $weights --resume --no-plot"
-      # Both learners side by side (one solver each); the references after them, on both cores.
-      echo "sh -c '$rl --encoder pretrained --repeats 5 & $rl --encoder baseline --repeats 5 & wait; $rl --encoder random --repeats 3 & $rl --encoder stationary --repeats 1 & wait'" ;;
+      case "${ARMS:-all}" in
+        # The references need no encoder: one core, one after the other, while the other works.
+        references) echo "$rl --encoder random --repeats 3 && $rl --encoder stationary --repeats 1" ;;
+        # Both learners side by side (one solver each).
+        learners) echo "$rl --encoder pretrained --repeats 5 & $rl --encoder baseline --repeats 5 & wait" ;;
+        all) echo "$rl --encoder pretrained --repeats 5 & $rl --encoder baseline --repeats 5 & wait; $rl --encoder random --repeats 3 & $rl --encoder stationary --repeats 1 & wait" ;;
+        *) echo "campaign: ARMS=${ARMS} (allowed: all, learners, references)" >&2; exit 2 ;;
+      esac ;;
     *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, rl-paperSmall)" >&2; exit 2 ;;
   esac
 }
@@ -70,6 +78,11 @@ case "$action" in
     if [ "$name" = perception-paper ] && [ -f "$partial/study.tar.xz" ] && [ ! -d "$runs/study" ]; then
       echo "campaign: unpacking $partial/study.tar.xz"
       tar -xJf "$partial/study.tar.xz" -C "$runs"
+    elif [ "$name" = rl-paperSmall ] && [ -d "$partial" ] && [ ! -d "$runs/out" ]; then
+      for pack in "$partial"/*.tar.xz; do
+        echo "campaign: unpacking $pack"
+        tar -xJf "$pack" -C "$runs"
+      done
     elif [ -d "$partial" ] && [ -z "$(cases_of)" ]; then
       for pack in "$partial"/*.tar.xz; do
         echo "campaign: unpacking $pack"
@@ -120,6 +133,11 @@ case "$action" in
       tar -cJf "$partial/study.tar.xz" -C "$runs" --exclude='study/perceive/*/*_seed*.json' \
         --exclude='checkpoint.prev.json' study
       echo "campaign: packed $runs/study into $partial/study.tar.xz ($(du -h "$partial/study.tar.xz" | cut -f1))"
+      exit 0
+    fi
+    if [ "$name" = rl-paperSmall ]; then
+      # Run folders whole (checkpoints, logs, snapshots), each case's two latest states.
+      tools/pack_run_folder.sh "$runs/out" "$partial"
       exit 0
     fi
     for c in $(cases_of); do

@@ -62,6 +62,7 @@ add_library(driver_stages STATIC
   stages/rl.cpp
   stages/rl_run.cpp
   stages/rl_episode.cpp
+  stages/rl_reward.cpp
 )
 target_link_libraries(driver_stages PUBLIC driver_fluid perceptfoam_learning)
 perceptfoam_warnings(driver_stages)

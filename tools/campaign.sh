@@ -75,16 +75,24 @@ case "$action" in
       echo "campaign: $name runs already (pid $(cat "$runs/pid"))"; exit 0
     fi
     mkdir -p "$runs"
+    # The binaries a campaign was frozen with travel with its packs: a fresh checkout runs on
+    # with the same ones.
+    if [ -f "$partial/bin.tar.xz" ] && [ ! -x "$bin/driver" ]; then
+      tar -xJf "$partial/bin.tar.xz" -C "$runs"
+      echo "campaign: unpacked the frozen binaries of $(cat "$bin/REVISION")"
+    fi
     if [ "$name" = perception-paper ] && [ -f "$partial/study.tar.xz" ] && [ ! -d "$runs/study" ]; then
       echo "campaign: unpacking $partial/study.tar.xz"
       tar -xJf "$partial/study.tar.xz" -C "$runs"
     elif [ "$name" = rl-paperSmall ] && [ -d "$partial" ] && [ ! -d "$runs/out" ]; then
       for pack in "$partial"/*.tar.xz; do
+        [ "$(basename "$pack")" = bin.tar.xz ] && continue
         echo "campaign: unpacking $pack"
         tar -xJf "$pack" -C "$runs"
       done
     elif [ -d "$partial" ] && [ -z "$(cases_of)" ]; then
       for pack in "$partial"/*.tar.xz; do
+        [ "$(basename "$pack")" = bin.tar.xz ] && continue
         echo "campaign: unpacking $pack"
         mkdir -p "$runs/datasets" && tar -xJf "$pack" -C "$runs/datasets"
       done
@@ -128,6 +136,8 @@ case "$action" in
       echo "campaign: stop $name first (its latest time folder may be half written)" >&2; exit 1
     fi
     mkdir -p "$partial"
+    tar -cJf "$partial/bin.tar.xz" -C "$runs" --sort=name --numeric-owner bin
+    echo "campaign: packed the frozen binaries ($(cat "$bin/REVISION")) into $partial/bin.tar.xz"
     if [ "$name" = perception-paper ]; then
       # Results, logs and pretraining checkpoints; not the fine-tuned agents' weights (~1 MB each).
       tar -cJf "$partial/study.tar.xz" -C "$runs" --exclude='study/perceive/*/*_seed*.json' \

@@ -37,7 +37,6 @@ find "$dir" -path '*/snapshots' -prune -o -path '*/system/controlDict' -print |
 # Same files, same bytes: sorted names, the files' own times, no owner names.
 archive() { tar -cJf "$1" -C "$parent" --sort=name --numeric-owner --exclude-from="$excludes" \
   --exclude='*.lock' "${@:2}"; }
-rm -f "$pack_dir"/*.tar.xz
 top=()
 for entry in "$dir"/*; do
   part=$(basename "$entry")

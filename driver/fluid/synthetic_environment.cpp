@@ -37,6 +37,8 @@ Sample SyntheticEnvironment::sampleAt(long index, double y, double cd) const {
   s.time = double(index) * interval_;
   s.agentY = y;
   s.agentCd = cd;
+  // Lift that grows off the centreline and swings with the wake: held at y = 0 it is steady.
+  s.agentCl = 0.8 * y * std::sin(wakePhase(s.time));
   s.obstacleCd = 1.3;
   s.p.resize(static_cast<size_t>(taps_));
   for (int i = 0; i < taps_; ++i) {

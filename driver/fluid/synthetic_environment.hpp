@@ -11,7 +11,8 @@
 // crosses to |y| = 0.65 always (mean 0.35 + 0.5 x 0.25^2 / 2 = 0.3656 over uniformly spread
 // phases). The pressures carry the agent's position and the wake:
 //   p_i(t) = 0.6 cos(theta_i) + 0.3 y(t) sin(theta_i) + 0.2 sin(2 theta_i - phi(t)) + noise,
-// with noise a hash of (sample index, tap), so the same time always gives the same sample.
+// with noise a hash of (sample index, tap), so the same time always gives the same sample. The
+// agent's lift Cl = 0.8 y sin(phi(t)) is steady only on the centreline.
 // Moves are recorded in DIR/commands/agent.txt (the OpenFOAM case's format), which makes states
 // restorable from another process, like the real environment.
 #pragma once

@@ -3,7 +3,8 @@
 // The agent moves through the Karman street behind a fixed obstacle. One action = (a_pos, a_vel):
 // the next position, across the centreline at |y'| = posMax (a_pos + 1) / 2, reached at mean
 // speed a_vel along a half-cosine, taking at least minMoveTime; the reward is minus the agent's
-// mean Cd over the move. An episode is `actionsPerEpisode` actions of one continuing simulation
+// mean Cd over the move (config `reward`: or drag plus the power spent, station keeping, lift
+// fluctuation; rl_reward.hpp). An episode is `actionsPerEpisode` actions of one continuing simulation
 // started from developed flow (a state made once per output folder and reused by every run);
 // each episode ends with a saved solver state and a checkpoint, so a run killed anywhere resumes
 // (--resume) with the same learning curve as an uninterrupted one.
@@ -33,6 +34,7 @@
 #include "driver/core/config_schema.hpp"
 #include "driver/core/environment.hpp"
 #include "driver/core/executor.hpp"
+#include "driver/stages/rl_reward.hpp"
 #include "learning/ppo.h"
 
 namespace perceptfoam {
@@ -76,6 +78,9 @@ struct RlConfig {
   // returns of a continuing task at gamma 0.99 are ~100x a reward, far from a fresh value net,
   // and without centring the advantages rank the steps of an episode, not its actions.
   bool centreRewards = true;
+  // What an action is rewarded for (driver/stages/rl_reward.hpp): drag (the paper), drag plus the
+  // power spent, station keeping, lift fluctuation.
+  RewardConfig reward;
   int maxRetries = 2;  // redos of an episode whose solver failed, before giving up
   // Episodes whose final flow is kept in RUN/snapshots/ for figures (empty: the first and last).
   std::vector<int> snapshotEpisodes;

@@ -101,6 +101,20 @@ const ConfigSchema<RlConfig>& rlConfigSchema() {
         "KL early stopping: an update ends after an epoch whose mean approx KL > 1.5 targetKl "
         "(0 = off)",
         [](auto& c) -> auto& { return c.ppo.target_kl; });
+    s.choice(
+        "reward", {"drag", "drag_power", "station_keeping", "lift_fluctuation"},
+        "what an action is rewarded for: -mean Cd (the paper); -(mean Cd + powerWeight mean "
+        "|Cl vy|); -(mean Cd + stationWeight mean (|y| - stationY)^2); -(std of Cl over the move)",
+        [](auto& c) -> auto& { return c.reward.kind; });
+    s.number(
+        "powerWeight", {0, 1e6}, "reward drag_power: weight of the power |Cl vy|",
+        [](auto& c) -> auto& { return c.reward.powerWeight; });
+    s.number(
+        "stationY", {0, 10}, "reward station_keeping: the distance |y| to hold (D)",
+        [](auto& c) -> auto& { return c.reward.stationY; });
+    s.number(
+        "stationWeight", {0, 1e6}, "reward station_keeping: weight of (|y| - stationY)^2",
+        [](auto& c) -> auto& { return c.reward.stationWeight; });
     s.boolean(
         "centreRewards",
         "subtract the mean reward of every action so far before GAE (returns near the value "

@@ -36,7 +36,8 @@ void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& 
       r.agentCd.push_back(sample.agentCd);
     }
     cdSum += moveCd, cdPressureSum += moveCdPressure, cdCount += long(samples.size());
-    t.reward = -moveCd / double(samples.size());
+    const RewardParts parts = moveReward(c.reward, samples, y0, t0);
+    t.reward = parts.reward;
     r.rewards.push_back(t.reward);
     r.actions.push_back({{"a_pos", action.aPos},
                          {"a_vel", action.aVel},
@@ -44,7 +45,8 @@ void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& 
                          {"y_target", move.yTarget},
                          {"t_start", t0},
                          {"t_end", env.time()},
-                         {"cd_pressure", moveCdPressure / double(samples.size())}});
+                         {"cd_pressure", moveCdPressure / double(samples.size())},
+                         {"reward_parts", parts.toJson()}});
     t.step = a;
     trajectory.push_back(std::move(t));
   }

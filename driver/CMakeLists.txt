@@ -18,6 +18,7 @@ add_library(driver_core STATIC
   core/executor.cpp
   core/run_lock.cpp
   core/dataset.cpp
+  core/array_file.cpp
   core/manifest.cpp
   core/move_command.cpp
   core/numbers.cpp
@@ -57,6 +58,7 @@ add_library(driver_stages STATIC
   stages/validation_report.cpp
   stages/pretrain.cpp
   stages/perceive.cpp
+  stages/infer.cpp
   stages/sensitivity.cpp
   stages/rl_config.cpp
   stages/rl.cpp

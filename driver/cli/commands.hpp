@@ -21,6 +21,7 @@ void addPretrainCommand(CLI::App& app, const CommandLine& commandLine);
 void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine);
 void addRlCommand(CLI::App& app, const CommandLine& commandLine);
 void addSensitivityCommand(CLI::App& app, const CommandLine& commandLine);
+void addInferCommand(CLI::App& app, const CommandLine& commandLine);
 void addConfigDocsCommand(CLI::App& app);
 
 }  // namespace perceptfoam

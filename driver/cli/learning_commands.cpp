@@ -1,9 +1,10 @@
-// The learning stages' subcommands: pretrain, perceive.
+// The learning stages' subcommands: pretrain, perceive, sensitivity, infer.
 #include <iostream>
 #include <memory>
 
 #include "driver/cli/commands.hpp"
 #include "driver/core/run_lock.hpp"
+#include "driver/stages/infer.hpp"
 #include "driver/stages/perceive.hpp"
 #include "driver/stages/pretrain.hpp"
 #include "driver/stages/sensitivity.hpp"
@@ -91,6 +92,31 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
     options->run.plot = !options->noPlot;
     const RunLock lock(options->run.out, commandLine);  // one perceive per RUN folder
     runPerceive(options->run);
+  });
+}
+
+void addInferCommand(CLI::App& app, const CommandLine& commandLine) {
+  auto options = std::make_shared<InferOptions>();
+  CLI::App* command = app.add_subcommand(
+      "infer",
+      "Run a weights file over a data set: h and every head's output per window, z per frame, "
+      "into an HDF5 file (docs/formats.md)");
+  command->add_option("--weights", options->weights,
+                      "Weights file of pretrain, perceive or rl (PyTorch state_dict JSON)");
+  command->add_option("--data", options->data, "Data set (.h5) of the same tap count");
+  command->add_option("--out", options->out, "Output file (.h5)");
+  command->add_option("--window", options->window, "Frames per window (default 100)")
+      ->check(CLI::Range(1, 100000));
+  command->add_option("--stride", options->stride, "Frames between window starts (default 1)")
+      ->check(CLI::Range(1, 100000));
+  command->add_flag("!--no-latents", options->latents, "Leave out z of every frame");
+  command->callback([options, commandLine]() {
+    options->commandLine = commandLine;
+    const InferResult r = runInfer(*options);
+    std::cout << "infer: " << r.windows << " windows of " << options->window << " frames, "
+              << r.frames << " frames, heads";
+    for (const std::string& h : r.heads) std::cout << " " << h;
+    std::cout << " -> " << options->out << "\n";
   });
 }
 

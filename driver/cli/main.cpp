@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   perceptfoam::addPerceiveCommand(app, commandLine);
   perceptfoam::addRlCommand(app, commandLine);
   perceptfoam::addSensitivityCommand(app, commandLine);
+  perceptfoam::addInferCommand(app, commandLine);
   perceptfoam::addConfigDocsCommand(app);
 
   try {

@@ -9,6 +9,8 @@
 
 #include "driver/core/dataset.hpp"
 #include "driver/core/process.hpp"
+#include "driver/core/array_file.hpp"
+#include "driver/stages/infer.hpp"
 #include "driver/stages/perceive.hpp"
 #include "driver/stages/pretrain.hpp"
 #include "driver/stages/training_data.hpp"
@@ -519,6 +521,60 @@ TEST(Perceive, EachTargetFollowsItsDefinitionAndIsLearned) {
         << target << "\n"
         << log.str();
   }
+}
+
+TEST(Infer, WritesWhatTheLibraryComputesForEveryWindowAndFrame) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 300, 0.3);
+  writeWave(folder.file("narrow.h5"), 60, 0.1, 4, 100);
+  std::ostringstream log;
+  runPretrain(pretrainOptions(folder.file("train.h5"), folder.file("pre"),
+                              writeConfig(folder, "pretrain.json", tinyPretrainConfig()), log));
+  InferOptions o;
+  o.weights = folder.file("pre/encoder.json");
+  o.data = folder.file("train.h5");
+  o.out = folder.file("out.h5");
+  o.window = 8;
+  o.stride = 3;
+  const InferResult r = runInfer(o);
+  EXPECT_EQ(r.windows, 98);  // starts 0, 3, .. 291
+  EXPECT_EQ(r.heads, (std::vector<std::string>{"head1", "head2"}));
+
+  const ArrayFile f = readArrayFile(
+      o.out, {"time", "window_start", "h", "heads/head1", "heads/head2", "z", "frame_time"});
+  EXPECT_EQ(f.format, "perceptfoam inference v1");
+  EXPECT_EQ(f.manifest["weights"], o.weights);
+  EXPECT_EQ(f.at("h").rows, 98u);
+  EXPECT_EQ(f.at("h").cols, 64u);
+  EXPECT_EQ(f.at("heads/head1").cols, 50u);
+  EXPECT_EQ(f.at("z").rows, 300u);
+  // Against the library, one window (or frame) at a time.
+  const auto net = learning::load_perception_net<float>(o.weights);
+  const Series series = loadSeries(o.data, 200);
+  for (size_t i : {size_t(0), size_t(41), size_t(97)}) {
+    const int start = int(f.at("window_start").values[i]);
+    EXPECT_EQ(start, int(3 * i));
+    EXPECT_DOUBLE_EQ(f.at("time").values[i], series.time[size_t(start + 7)]);
+    const auto batch = learning::make_window_batch(series.p, std::vector<int>{start}, 8);
+    const learning::Mat<float> h = net.hidden_infer(batch);
+    const learning::Mat<float> y = net.head_infer("head2", h);
+    for (long k = 0; k < 64; ++k)
+      EXPECT_NEAR(f.at("h").values[i * 64 + size_t(k)], h(k, 0), 1e-6) << "window " << i;
+    for (long k = 0; k < 50; ++k)
+      EXPECT_NEAR(f.at("heads/head2").values[i * 50 + size_t(k)], y(k, 0), 1e-6);
+  }
+  const learning::Mat<float> z = net.encoder.infer(series.p.middleCols(123, 1));
+  for (long k = 0; k < 50; ++k) EXPECT_NEAR(f.at("z").values[123 * 50 + size_t(k)], z(k, 0), 1e-6);
+
+  o.data = folder.file("narrow.h5");
+  EXPECT_NE(errorOf([&] { runInfer(o); }).find("narrow.h5: pressure 'p' has 100 taps"),
+            std::string::npos);
+  o.data = folder.file("train.h5");
+  o.window = 400;
+  EXPECT_EQ(errorOf([&] { runInfer(o); }),
+            folder.file("train.h5") + ": has 300 samples, a window needs 400");
+  o.weights = folder.file("nope.json");
+  EXPECT_EQ(errorOf([&] { runInfer(o); }), folder.file("nope.json") + ": weights file not found");
 }
 
 TEST(Perceive, BadInputGivesErrorsNamingTheFile) {

@@ -16,6 +16,12 @@ namespace learning {
 
 namespace {
 
+// The input standardisation as two tensors of the state_dict: what the PyTorch twin holds as
+// persistent buffers, so a state_dict saved alone keeps it. meta.standardisation keeps a copy for
+// readers of before (it is what they load).
+const char* const kInputMean = "input_mean";
+const char* const kInputStd = "input_std";
+
 std::string shape_string(const std::vector<int>& shape) {
   std::string s = "[";
   for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
@@ -113,7 +119,7 @@ void load_state_dict(const nlohmann::json& j, const NamedParameters<T>& params,
     }
   }
   for (const auto& [name, value] : j.items()) {
-    if (name == "meta" || expected.count(name)) continue;
+    if (name == "meta" || name == kInputMean || name == kInputStd || expected.count(name)) continue;
     if (only.empty()) problems.push_back("unexpected tensor '" + name + "'");
   }
   if (!problems.empty()) {
@@ -216,13 +222,23 @@ void check_meta(const nlohmann::json& j, const std::string& path) {
                              meta.value("version", nlohmann::json()).dump());
   if (meta.contains("checksum") &&
       (!meta.at("checksum").is_string() || meta.at("checksum") != weights_checksum(j)))
-    throw std::runtime_error(path + ": checksum mismatch (the file is damaged)");
+    throw std::runtime_error(
+        path +
+        ": checksum mismatch: its tensors are not the ones its meta.checksum was written with "
+        "(the file was changed after it was written: damaged, or edited; an edited file loads "
+        "once re-stamped with `driver restamp-weights " +
+        path + "`, or without meta.checksum)");
 }
 }  // namespace
 
 template <typename T>
 nlohmann::json net_to_json(PerceptionNet<T>& net) {
-  return state_dict_to_json(net.parameters(), net.meta());
+  nlohmann::json j = state_dict_to_json(net.parameters(), net.meta());
+  const int taps = net.encoder.taps();
+  const Standardisation<T>& s = net.encoder.standardisation;
+  j[kInputMean] = tensor_to_json(RowMat<T>(s.mean), {taps});
+  j[kInputStd] = tensor_to_json(RowMat<T>(s.std), {taps});
+  return j;
 }
 
 template <typename T>
@@ -231,7 +247,20 @@ void load_net_json(const nlohmann::json& j, PerceptionNet<T>& net, const std::st
   check_meta(j, source);
   const bool encoder_loaded = options.only.empty() || in_scope("encoder.x", options.only);
   Standardisation<T> standardisation = net.encoder.standardisation;
-  if (options.standardisation && encoder_loaded) {
+  if (options.standardisation && encoder_loaded && j.contains(kInputMean) &&
+      j.contains(kInputStd)) {
+    // The tensors win over meta: they are what PyTorch shows and edits.
+    const int taps = net.encoder.taps();
+    RowMat<T> mean, std;
+    tensor_from_json(j.at(kInputMean), {taps}, mean, source + ": tensor '" + kInputMean + "'");
+    tensor_from_json(j.at(kInputStd), {taps}, std, source + ": tensor '" + kInputStd + "'");
+    for (Eigen::Index i = 0; i < std.size(); ++i)
+      if (!(std(i) > 0))
+        throw std::runtime_error(source + ": tensor 'input_std' value " + std::to_string(i) +
+                                 " is not positive");
+    standardisation.mean = mean.col(0);  // shape [taps]: a (taps, 1) matrix
+    standardisation.std = std.col(0);
+  } else if (options.standardisation && encoder_loaded) {  // files of before 2026-12-19
     try {
       const auto& s = j.at("meta").at("standardisation");
       const auto mean = s.at("mean").get<std::vector<double>>();
@@ -274,6 +303,17 @@ PerceptionNet<T> load_perception_net(const std::string& path) {
   PerceptionNet<T> net(architecture_of(j, path), 0);
   load_net_json(j, net, path);
   return net;
+}
+
+std::string restamp_weights(const std::string& path) {
+  nlohmann::json j = read_json_file(path);
+  if (j.is_object() && j.contains("meta") && j["meta"].is_object()) j["meta"].erase("checksum");
+  PerceptionNet<double> net(architecture_of(j, path), 0);
+  load_net_json(j, net, path);  // every tensor present and of its shape
+  const std::string checksum = weights_checksum(j);
+  j["meta"]["checksum"] = checksum;
+  write_json_file(path, j);
+  return checksum;
 }
 
 #define PERCEPTFOAM_INSTANTIATE(T)                                                              \

@@ -69,6 +69,11 @@ PerceptionConfig architecture_of(const nlohmann::json& j, const std::string& sou
 template <typename T>
 PerceptionNet<T> load_perception_net(const std::string& path);
 
+// A weights file edited on purpose (its tensors changed after it was written) fails its checksum.
+// This checks that it still loads as the network its meta describes, then writes a fresh
+// meta.checksum into it (atomically). Returns the new checksum; throws naming the file.
+std::string restamp_weights(const std::string& path);
+
 // The generator's full state (for checkpoints that resume bit-identically).
 nlohmann::json rng_to_json(const Rng& rng);
 void rng_from_json(const nlohmann::json& j, Rng& rng);

@@ -18,6 +18,12 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/perception_study_test.py
                    $<TARGET_FILE:driver>)
   set_tests_properties(tools.perception_study PROPERTIES LABELS driver)
+  # Weights round-tripped through PyTorch (Debian's python3-torch): edited there, loaded by C++,
+  # the same outputs to 1e-6; stale checksums refused with the way out, restamp-weights.
+  add_test(NAME tools.torch_roundtrip
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/torch_roundtrip_test.py
+                   $<TARGET_FILE:driver>)
+  set_tests_properties(tools.torch_roundtrip PROPERTIES LABELS driver)
   # tools/pack_run_folder.sh (how an rl campaign crosses sessions) on a fabricated output folder.
   add_test(NAME tools.pack_run_folder
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/pack_run_folder_test.sh)

@@ -2,7 +2,13 @@
 """Convert PerceptFoam weights files (JSON state_dict) to and from PyTorch.
 
     convert_weights.py to-torch  weights.json  weights.pt   # torch.save({"state_dict", "meta"})
-    convert_weights.py to-json   weights.pt    weights.json
+    convert_weights.py to-json   weights.pt    weights.json [--like original.json]
+
+to-json takes what to-torch wrote, or a plain torch.save(net.state_dict()) with --like naming a
+PerceptFoam weights file of the same architecture (its meta is taken; the tensors are yours). The
+input standardisation travels as the tensors input_mean / input_std (persistent buffers of the
+twin). The JSON written has no meta.checksum: the C++ loader checks one only where it exists
+(`driver restamp-weights FILE` adds a fresh one).
 
 Needs PyTorch (not needed by CI or by the C++ code). As a module it gives the PyTorch twin of
 learning::PerceptionNet:
@@ -48,9 +54,9 @@ class PerceptionNet(nn.Module):
         self.head_names = [h["name"] for h in arch["heads"]]
         for h in arch["heads"]:
             setattr(self, h["name"], make_head(arch["hidden"], h["sizes"], h["activation"]))
-        # Standardisation lives in the file's meta, not in the state_dict (non-persistent buffers).
-        self.register_buffer("input_mean", torch.zeros(arch["taps"]), persistent=False)
-        self.register_buffer("input_std", torch.ones(arch["taps"]), persistent=False)
+        # The input standardisation: persistent buffers, so a state_dict saved alone keeps it.
+        self.register_buffer("input_mean", torch.zeros(arch["taps"]))
+        self.register_buffer("input_std", torch.ones(arch["taps"]))
 
     def encode(self, p):
         """p: (N, taps) raw pressures -> z: (N, latent)."""
@@ -70,10 +76,11 @@ def load_perceptfoam(path):
         d = json.load(f)
     meta = d.pop("meta")
     net = PerceptionNet(meta["architecture"])
-    net.load_state_dict({k: torch.tensor(v["data"], dtype=torch.float32).view(v["shape"])
-                         for k, v in d.items()})
-    net.input_mean.copy_(torch.tensor(meta["standardisation"]["mean"]))
-    net.input_std.copy_(torch.tensor(meta["standardisation"]["std"]))
+    state = {k: torch.tensor(v["data"], dtype=torch.float32).view(v["shape"]) for k, v in d.items()}
+    if "input_mean" not in state:  # files of before 2026-12-19: the standardisation in meta only
+        state["input_mean"] = torch.tensor(meta["standardisation"]["mean"], dtype=torch.float32)
+        state["input_std"] = torch.tensor(meta["standardisation"]["std"], dtype=torch.float32)
+    net.load_state_dict(state)
     return net, meta
 
 
@@ -82,17 +89,38 @@ def to_torch(src, dst):
     torch.save({"state_dict": net.state_dict(), "meta": meta}, dst)
 
 
-def to_json(src, dst):
+def to_json(src, dst, like=None):
     saved = torch.load(src)
+    if isinstance(saved, dict) and "state_dict" in saved and "meta" in saved:
+        state, meta = saved["state_dict"], saved["meta"]
+    elif like is not None:  # a plain state_dict: the architecture comes from --like
+        state = saved
+        with open(like) as f:
+            meta = json.load(f)["meta"]
+    else:
+        sys.exit(f"convert_weights: {src} is a plain state_dict; name a PerceptFoam weights file "
+                 "of the same architecture with --like FILE.json (its meta is taken)")
     # meta.checksum belongs to the tensors of the file it came from, not to these.
-    out = {"meta": {k: v for k, v in saved["meta"].items() if k != "checksum"}}
-    for k, t in saved["state_dict"].items():
+    out = {"meta": {k: v for k, v in meta.items() if k != "checksum"}}
+    for k, t in state.items():
         out[k] = {"shape": list(t.shape), "data": t.detach().float().reshape(-1).tolist()}
+    if "input_mean" in out:  # the copy older readers take
+        out["meta"]["standardisation"] = {"mean": out["input_mean"]["data"],
+                                          "std": out["input_std"]["data"]}
     with open(dst, "w") as f:
         json.dump(out, f)
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 4 or sys.argv[1] not in ("to-torch", "to-json"):
+    args = sys.argv[1:]
+    like = None
+    if "--like" in args:
+        i = args.index("--like")
+        like = args[i + 1]
+        del args[i:i + 2]
+    if len(args) != 3 or args[0] not in ("to-torch", "to-json"):
         sys.exit(__doc__)
-    (to_torch if sys.argv[1] == "to-torch" else to_json)(sys.argv[2], sys.argv[3])
+    if args[0] == "to-torch":
+        to_torch(args[1], args[2])
+    else:
+        to_json(args[1], args[2], like)

@@ -7,6 +7,7 @@ packages=(
   libeigen3-dev nlohmann-json3-dev libcli11-dev libhdf5-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-matplotlib python3-numpy python3-h5py python3-scipy   # scipy.stats: the studies' tests
+  python3-torch                 # the PyTorch round trip of the weights files (tools.torch_roundtrip)
   bzip2 xz-utils patch          # unpacking OpenFOAM's source package for its headers
   slurm-wlm munge               # the slurm executor's tests: a one-node cluster (tools/slurm-local.sh)
 )

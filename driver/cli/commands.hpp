@@ -22,6 +22,7 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine);
 void addRlCommand(CLI::App& app, const CommandLine& commandLine);
 void addSensitivityCommand(CLI::App& app, const CommandLine& commandLine);
 void addInferCommand(CLI::App& app, const CommandLine& commandLine);
+void addRestampWeightsCommand(CLI::App& app);
 void addConfigDocsCommand(CLI::App& app);
 
 }  // namespace perceptfoam

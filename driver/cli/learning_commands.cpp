@@ -8,6 +8,7 @@
 #include "driver/stages/perceive.hpp"
 #include "driver/stages/pretrain.hpp"
 #include "driver/stages/sensitivity.hpp"
+#include "learning/state_dict.h"
 
 namespace perceptfoam {
 
@@ -117,6 +118,21 @@ void addInferCommand(CLI::App& app, const CommandLine& commandLine) {
               << r.frames << " frames, heads";
     for (const std::string& h : r.heads) std::cout << " " << h;
     std::cout << " -> " << options->out << "\n";
+  });
+}
+
+void addRestampWeightsCommand(CLI::App& app) {
+  auto file = std::make_shared<std::string>();
+  CLI::App* command = app.add_subcommand(
+      "restamp-weights",
+      "Accept an edited weights file: check that it loads as the network its meta describes, "
+      "then write a fresh meta.checksum into it");
+  command->add_option("FILE", *file, "Weights file (PyTorch state_dict JSON)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  command->callback([file]() {
+    std::cout << "restamp-weights: " << *file << ": checksum " << learning::restamp_weights(*file)
+              << "\n";
   });
 }
 

@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   perceptfoam::addRlCommand(app, commandLine);
   perceptfoam::addSensitivityCommand(app, commandLine);
   perceptfoam::addInferCommand(app, commandLine);
+  perceptfoam::addRestampWeightsCommand(app);
   perceptfoam::addConfigDocsCommand(app);
 
   try {

@@ -100,7 +100,59 @@ TEST_F(WeightsFile, LayoutIsPyTorchStateDict) {
   EXPECT_EQ(j.at("meta").at("version"), 1);
   EXPECT_EQ(j.at("meta").at("architecture").at("hidden"), 64);
   EXPECT_EQ(j.at("meta").at("standardisation").at("mean").size(), 200u);
-  EXPECT_EQ(j.size(), 1u + 18u);
+  // The input standardisation, also as tensors (the twin's persistent buffers).
+  EXPECT_EQ(j.at("input_mean").at("shape"), nlohmann::json({200}));
+  EXPECT_EQ(j.at("input_std").at("data").size(), 200u);
+  EXPECT_EQ(j.size(), 1u + 18u + 2u);
+}
+
+TEST_F(WeightsFile, StandardisationTensorsWinOverMetaAndOlderFilesLoad) {
+  PerceptionNet<float> net(PerceptionConfig{}, 1);
+  net.encoder.standardisation.mean.setConstant(0.25f);
+  net.encoder.standardisation.std.setConstant(2.0f);
+  save_weights(path("w.json"), net);
+  nlohmann::json j = read_json_file(path("w.json"));
+  j["meta"].erase("checksum");
+  j["input_mean"]["data"][7] = 1.5;  // edited, as PyTorch would write it back
+  write_json_file(path("edited.json"), j);
+  PerceptionNet<float> edited = load_perception_net<float>(path("edited.json"));
+  EXPECT_EQ(edited.encoder.standardisation.mean(7), 1.5f);
+  EXPECT_EQ(edited.encoder.standardisation.mean(8), 0.25f);
+  EXPECT_EQ(edited.encoder.standardisation.std(0), 2.0f);
+  // A file of before the tensors: the standardisation from meta.
+  j.erase("input_mean"), j.erase("input_std");
+  write_json_file(path("old.json"), j);
+  EXPECT_EQ(load_perception_net<float>(path("old.json")).encoder.standardisation.mean(7), 0.25f);
+  j = read_json_file(path("w.json"));
+  j["input_std"]["data"][3] = 0.0;
+  j["meta"].erase("checksum");
+  write_json_file(path("zero.json"), j);
+  EXPECT_THROW(load_perception_net<float>(path("zero.json")), std::runtime_error);
+}
+
+TEST_F(WeightsFile, AnEditedFileIsRefusedWithTheWayOutAndLoadsOnceRestamped) {
+  PerceptionNet<float> net(PerceptionConfig{}, 1);
+  save_weights(path("w.json"), net);
+  nlohmann::json j = read_json_file(path("w.json"));
+  j["head1.bias"]["data"][0] = 0.75;  // edited with the old meta.checksum kept
+  write_json_file(path("w.json"), j);
+  try {
+    load_perception_net<float>(path("w.json"));
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("checksum mismatch"), std::string::npos) << m;
+    EXPECT_NE(m.find("driver restamp-weights " + path("w.json")), std::string::npos) << m;
+  }
+  const std::string checksum = restamp_weights(path("w.json"));
+  EXPECT_EQ(read_json_file(path("w.json")).at("meta").at("checksum"), checksum);
+  EXPECT_FLOAT_EQ(load_perception_net<float>(path("w.json")).head_parameters("head1")[1]
+                      .param->value(0, 0),
+                  0.75f);
+  // Re-stamping does not vouch for a file that does not load.
+  j.erase("gru.weight_hh_l0");
+  write_json_file(path("broken.json"), j);
+  EXPECT_THROW(restamp_weights(path("broken.json")), std::runtime_error);
 }
 
 TEST_F(WeightsFile, PartialLoadTakesThePretrainedPerceptionLayers) {

@@ -60,3 +60,8 @@ set_tests_properties(solver.faults PROPERTIES LABELS "solver;faults" TIMEOUT 150
 perceptfoam_solver_test(overset_method_tests overset_method_test.cpp driver_stages)
 gtest_discover_tests(overset_method_tests PROPERTIES LABELS solver TIMEOUT 900 COST 200
                      DISCOVERY_TIMEOUT 60)
+
+# tools/pipeline.sh, the README's first command, end to end (~3 min on one core).
+add_test(NAME solver.pipeline
+         COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/pipeline_test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(solver.pipeline PROPERTIES LABELS solver TIMEOUT 1200)

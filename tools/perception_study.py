@@ -20,6 +20,8 @@ study; tests pass a tiny plan):
   - statistics per (h, protocol, budget) cell: per seed d_k = log(baseline_k / pretrained_k);
     ratio = exp(mean d) with a 95% t interval; paired t test (= one-sample t on d) and Wilcoxon
     signed-rank (exact), two-sided; Holm's correction over the cells of the primary endpoint.
+A plan may add "targets" (perceive config overrides per perception target, issue 26: each in
+perceive/<target>/) and "pretrained_from" (another study folder whose pretrain/ encoders it uses).
 A job is done when its summary.json exists; pretraining resumes from its checkpoint, an
 unfinished perceive run starts again. SIGTERM stops the running jobs (resume with `run`).
 """
@@ -59,6 +61,9 @@ DEFAULT_PLAN = {
     },
     "label_units": [250, 1000, 5000],
     "paper_ratio": 0.0696 / 0.0432,
+    # Perception targets (perceive config overrides): the paper's task only. A plan with several
+    # (issue 26: velocity, lift, the agent's Cd forecast) puts each in perceive/<target>/.
+    "targets": {"obstacle_y": {}},
 }
 
 
@@ -72,12 +77,27 @@ def data_path(plan, name, root):
     return str((base if base.is_absolute() else Path(root) / base) / name)
 
 
-def pretrain_dir(study, h, seed):
-    return Path(study) / "pretrain" / f"h{h}_seed{seed}"
+def pretrain_dir(study, h, seed, plan=None):
+    """pretrain/h<h>_seed<k> of this study, or of the study the plan's "pretrained_from" names
+    (a later study on the same data reuses the encoders instead of pretraining again)."""
+    base = Path(study)
+    if plan is not None and plan.get("pretrained_from"):
+        base = Path(plan["pretrained_from"])
+        if not base.is_absolute():
+            base = Path(study).parent / base
+    return base / "pretrain" / f"h{h}_seed{seed}"
 
 
-def perceive_dir(study, protocol, units, seed):
-    return Path(study) / "perceive" / f"{protocol}_{units:g}_seed{seed}"
+def targets_of(plan):
+    return plan.get("targets", {"obstacle_y": {}})
+
+
+def perceive_dir(study, protocol, units, seed, target=None, plan=None):
+    """perceive/<protocol>_<units>_seed<k>, under perceive/<target>/ when the plan has several."""
+    base = Path(study) / "perceive"
+    if plan is not None and len(targets_of(plan)) > 1:
+        base = base / target
+    return base / f"{protocol}_{units:g}_seed{seed}"
 
 
 def jobs_of(study, plan, root):
@@ -86,18 +106,25 @@ def jobs_of(study, plan, root):
     train = data_path(plan, plan["train"], root)
     tests = [data_path(plan, t, root) for t in plan["tests"]]
     for h, seed in itertools.product(plan["horizons"], plan["seeds"]):
+        if plan.get("pretrained_from"):
+            break  # the encoders are another study's
         folder = pretrain_dir(study, h, seed)
         config = dict(plan["pretrain"], horizon=h, seed=seed)
         jobs.append({"name": f"pretrain h{h} seed {seed}", "folder": folder, "config": config,
                      "needs": [], "kind": "pretrain", "train": train})
-    for protocol, units, seed in itertools.product(plan["protocols"], plan["label_units"],
-                                                   plan["seeds"]):
-        folder = perceive_dir(study, protocol, units, seed)
-        config = dict(plan["perceive"], **plan["protocols"][protocol], labelUnits=units, seed=seed)
-        needs = [pretrain_dir(study, h, seed) for h in plan["horizons"]]
-        jobs.append({"name": f"perceive {protocol} {units:g} units seed {seed}", "folder": folder,
-                     "config": config, "needs": needs, "kind": "perceive", "train": train,
-                     "tests": tests, "horizons": plan["horizons"]})
+    targets = targets_of(plan)
+    for target, protocol, units, seed in itertools.product(targets, plan["protocols"],
+                                                           plan["label_units"], plan["seeds"]):
+        folder = perceive_dir(study, protocol, units, seed, target, plan)
+        config = dict(plan["perceive"], **targets[target], **plan["protocols"][protocol],
+                      labelUnits=units, seed=seed)
+        needs = [pretrain_dir(study, h, seed, plan) for h in plan["horizons"]]
+        name = f"perceive {protocol} {units:g} units seed {seed}"
+        jobs.append({"name": name if len(targets) == 1 else f"{target}: {name}",
+                     "folder": folder, "config": config, "needs": needs, "kind": "perceive",
+                     "train": train, "tests": tests, "horizons": plan["horizons"],
+                     "pretrained": [str(pretrain_dir(study, h, seed, plan) / "encoder.json")
+                                    for h in plan["horizons"]]})
     return jobs
 
 
@@ -114,8 +141,7 @@ def command_of(job, driver):
         if (folder / "checkpoint.json").exists():
             cmd.append("--resume")
         return cmd
-    pretrained = [f"h{h}={pretrain_dir(folder.parent.parent, h, job['config']['seed'])}/encoder.json"
-                  for h in job["horizons"]]
+    pretrained = [f"h{h}={w}" for h, w in zip(job["horizons"], job["pretrained"])]
     return [driver, "perceive", "--train", job["train"], "--test", *job["tests"], "--pretrained",
             *pretrained, "--out", str(folder), "--config", str(config), "--no-plot"]
 
@@ -258,19 +284,19 @@ def read_cells(study, plan):
     cells, pretext = [], []
     for h in plan["horizons"]:
         for seed in plan["seeds"]:
-            s = pretrain_dir(study, h, seed) / "summary.json"
+            s = pretrain_dir(study, h, seed, plan) / "summary.json"
             if s.exists():
                 summary = json.loads(s.read_text())
                 cos = summary.get("validationCosines") or {}
                 pretext.append({"horizon": h, "seed": seed, "learned": cos.get("learned"),
                                 "persistence": cos.get("persistence"),
                                 "wall_seconds": summary["wallSeconds"]})
-    for h, protocol, units in itertools.product(plan["horizons"], plan["protocols"],
-                                                plan["label_units"]):
+    for target, h, protocol, units in itertools.product(targets_of(plan), plan["horizons"],
+                                                        plan["protocols"], plan["label_units"]):
         arms = {"seeds": [], "selected": {"baseline": [], "pretrained": []},
-                "minimum": {"baseline": [], "pretrained": []}, "wall_seconds": 0.0}
+                "minimum": {"baseline": [], "pretrained": []}, "wall_seconds": 0.0, "unit": None}
         for seed in plan["seeds"]:
-            s = perceive_dir(study, protocol, units, seed) / "summary.json"
+            s = perceive_dir(study, protocol, units, seed, target, plan) / "summary.json"
             if not s.exists():
                 continue
             summary = json.loads(s.read_text())
@@ -280,7 +306,9 @@ def read_cells(study, plan):
                 arms[endpoint]["baseline"].append(agents["baseline"]["seeds"][0][key])
                 arms[endpoint]["pretrained"].append(agents[f"h{h}"]["seeds"][0][key])
             arms["wall_seconds"] += summary["wallSeconds"]
-        cells.append({"horizon": h, "protocol": protocol, "label_units": units, **arms})
+            arms["unit"] = summary.get("target", {}).get("unit", "D")
+        cells.append({"target": target, "horizon": h, "protocol": protocol, "label_units": units,
+                      **arms})
     return cells, pretext
 
 
@@ -297,8 +325,9 @@ def analyse(args):
         sel = cell_statistics(c["selected"]["baseline"], c["selected"]["pretrained"])
         mini = cell_statistics(c["minimum"]["baseline"], c["minimum"]["pretrained"])
         cells.append({
-            "horizon": c["horizon"], "protocol": c["protocol"], "label_units": c["label_units"],
-            "seeds": c["seeds"], "endpoint": "test MSE at the validation-selected step (D^2)",
+            "target": c["target"], "horizon": c["horizon"], "protocol": c["protocol"],
+            "label_units": c["label_units"], "seeds": c["seeds"],
+            "endpoint": f"test MSE at the validation-selected step (({c['unit']})^2)",
             "baseline_mse": c["selected"]["baseline"], "pretrained_mse": c["selected"]["pretrained"],
             "ratio": sel["ratio"], "ci95": sel["ci95"], "p": sel["p"],
             "p_wilcoxon": sel["p_wilcoxon"], "log_ratios": sel["log_ratios"],
@@ -310,7 +339,15 @@ def analyse(args):
     tested = [i for i, c in enumerate(cells) if c["p"] is not None]
     for i, adjusted in zip(tested, holm([cells[i]["p"] for i in tested])):
         cells[i]["p_holm"] = adjusted
+    # Issue 26's table: per target, the paper's protocol (full fine-tuning, every label) and h.
+    tasks = [{"name": f"{c['target']} (h = {c['horizon']})", "kind": "perception",
+              "metric": c["endpoint"], "pretrained": sum(c["pretrained_mse"]) / len(c["seeds"]),
+              "baseline": sum(c["baseline_mse"]) / len(c["seeds"]), "ratio": c["ratio"],
+              "ci95": c["ci95"], "p": c["p"]}
+             for c in cells if c["protocol"] == "full"
+             and c["label_units"] == max(plan["label_units"])]
     summary = {"study": str(study), "plan": plan, "cells": cells, "pretext": pretext,
+               "tasks": tasks,
                "paper_ratio": plan["paper_ratio"],
                "complete": all(len(c["seeds"]) == len(plan["seeds"]) for c in raw)}
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
@@ -321,15 +358,16 @@ def analyse(args):
 
 
 def table(summary):
-    lines = ["| h | protocol | label units | seeds | baseline MSE | pretrained MSE | ratio | 95% CI"
-             " | p (t) | p (Wilcoxon) | p (Holm) | ratio of minima |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| target | h | protocol | label units | seeds | baseline MSE | pretrained MSE | ratio"
+             " | 95% CI | p (t) | p (Wilcoxon) | p (Holm) | ratio of minima |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in summary["cells"]:
         mean = lambda v: sum(v) / len(v)  # noqa: E731
         ci = "-" if c["ci95"] is None else f"[{c['ci95'][0]:.2f}, {c['ci95'][1]:.2f}]"
         fmt = lambda p: "-" if p is None else f"{p:.3f}"  # noqa: E731
         lines.append(
-            f"| {c['horizon']} | {c['protocol']} | {c['label_units']:g} | {len(c['seeds'])} | "
+            f"| {c['target']} | {c['horizon']} | {c['protocol']} | {c['label_units']:g} | "
+            f"{len(c['seeds'])} | "
             f"{mean(c['baseline_mse']):.4f} | {mean(c['pretrained_mse']):.4f} | {c['ratio']:.2f} |"
             f" {ci} | {fmt(c['p'])} | {fmt(c['p_wilcoxon'])} | {fmt(c.get('p_holm'))} | "
             f"{c['minimum_over_training']['ratio']:.2f} |")
@@ -343,8 +381,9 @@ def plot(summary, study, plan, out):
 
     # The ratio against the label budget, one line per (h, protocol), the paper's 1.61 beside it.
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    first = next(iter(targets_of(plan)))  # the figures show the first target (the paper's)
     for h, protocol in itertools.product(plan["horizons"], plan["protocols"]):
-        mine = sorted((c for c in summary["cells"] if c["horizon"] == h
+        mine = sorted((c for c in summary["cells"] if c["horizon"] == h and c["target"] == first
                        and c["protocol"] == protocol), key=lambda c: c["label_units"])
         if not mine:
             continue
@@ -369,7 +408,7 @@ def plot(summary, study, plan, out):
     protocol = "full" if "full" in plan["protocols"] else next(iter(plan["protocols"]))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for seed in plan["seeds"]:
-        log = perceive_dir(study, protocol, units, seed) / "log.jsonl"
+        log = perceive_dir(study, protocol, units, seed, first, plan) / "log.jsonl"
         if not log.exists():
             continue
         lines = [json.loads(l) for l in log.read_text().splitlines()]
@@ -390,7 +429,8 @@ def plot(summary, study, plan, out):
     plt.close(fig)
 
     # Inferred vs real obstacle trajectories on the test sets (first seed, selected steps).
-    predictions = perceive_dir(study, protocol, units, plan["seeds"][0]) / "predictions.json"
+    predictions = perceive_dir(study, protocol, units, plan["seeds"][0], first, plan) \
+        / "predictions.json"
     if predictions.exists():
         p = json.loads(predictions.read_text())
         tests = list(p["tests"])

@@ -114,8 +114,8 @@ ArrayFile readArrayFile(const std::string& path, const std::vector<std::string>&
       NamedArray a;
       a.name = name, a.rows = dims[0], a.cols = rank == 2 ? dims[1] : 0;
       a.values.resize(a.rows * (a.cols ? a.cols : 1));
-      if (!a.values.empty() && H5Dread(set.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL,
-                                       H5P_DEFAULT, a.values.data()) < 0)
+      if (!a.values.empty() &&
+          H5Dread(set.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, a.values.data()) < 0)
         throw DataSetError("dataset '" + name + "' (" + hdf5Message() + ")");
       out.arrays.push_back(std::move(a));
     }

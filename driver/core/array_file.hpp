@@ -12,7 +12,7 @@
 namespace perceptfoam {
 
 struct NamedArray {
-  std::string name;  // may hold '/' (a group path, e.g. "heads/perception")
+  std::string name;                // may hold '/' (a group path, e.g. "heads/perception")
   std::size_t rows = 0, cols = 0;  // cols 0: a 1-D array of `rows` values
   std::vector<double> values;      // row-major, rows * max(cols, 1) values
   bool float32 = true;             // stored as float32 (else float64)

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 
 #include "driver/core/file_util.hpp"
@@ -105,10 +106,17 @@ std::optional<std::string> divergenceIn(const Sample& sample) {
 
 std::optional<std::string> floatingPointExceptionIn(const fs::path& solverLog) {
   const std::string tail = tailOfFile(solverLog.string(), 60);
-  if (tail.find("Floating point exception") == std::string::npos &&
-      tail.find("sigFpe") == std::string::npos)
-    return std::nullopt;
-  return tail;
+  // The trap's own stack trace (Foam::sigFpe::sigHandler) or the shell's "Floating point
+  // exception". Not the banner's "trapFpe: Floating point exception trapping enabled": a solver
+  // stopped (killed, cancelled) soon after starting still has it in its last lines.
+  std::istringstream lines(tail);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.find("sigFpe::sigHandler") != std::string::npos) return tail;
+    if (line.find("Floating point exception") != std::string::npos &&
+        line.find("trapping") == std::string::npos)
+      return tail;
+  }
+  return std::nullopt;
 }
 
 std::optional<std::string> samplerLoadFailure(const fs::path& solverLog) {

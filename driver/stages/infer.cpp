@@ -69,11 +69,12 @@ InferResult runInfer(const InferOptions& o) {
     arrays.push_back(std::move(z));
     arrays.push_back({"frame_time", frames, 0, series.time, false});
   }
-  json manifest = makeManifest({{"window", o.window}, {"stride", o.stride}}, std::nullopt,
-                               o.commandLine);
+  json manifest =
+      makeManifest({{"window", o.window}, {"stride", o.stride}}, std::nullopt, o.commandLine);
   manifest["stage"] = "infer";
   manifest["weights"] = o.weights;
-  manifest["data"] = {{"path", o.data}, {"samples", series.frames()}, {"manifest", series.manifest}};
+  manifest["data"] = {
+      {"path", o.data}, {"samples", series.frames()}, {"manifest", series.manifest}};
   writeArrayFile(o.out, "perceptfoam inference v1", manifest, arrays);
   InferResult r;
   r.windows = int(n), r.frames = series.frames();

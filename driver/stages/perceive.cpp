@@ -77,7 +77,8 @@ const ConfigSchema<PerceiveConfig>& perceiveConfigSchema() {
         "steps", {1, 100000000}, "optimiser steps of each agent",
         [](auto& c) -> auto& { return c.steps; });
     s.number(
-        "learningRate", {0, 1, true, false}, "Adam learning rate (of the head, and of all with "
+        "learningRate", {0, 1, true, false},
+        "Adam learning rate (of the head, and of all with "
         "encoderLearningRate 0)",
         [](auto& c) -> auto& { return c.learningRate; });
     s.number(
@@ -224,11 +225,10 @@ PerceiveData loadPerceiveData(const PerceiveConfig& c, const PerceiveOptions& op
   const auto checkSet = [&](const Series& s) {
     const int needed = std::max(w, c.labelLag + 1);
     if (s.frames() < needed)
-      throw TrainingError(s.path + ": has " + std::to_string(s.frames()) +
-                          " samples; a window of " + std::to_string(w) + " frames with its label " +
-                          std::to_string(c.labelLag) +
-                          " frames before the window's end needs at least " +
-                          std::to_string(needed));
+      throw TrainingError(
+          s.path + ": has " + std::to_string(s.frames()) + " samples; a window of " +
+          std::to_string(w) + " frames with its label " + std::to_string(c.labelLag) +
+          " frames before the window's end needs at least " + std::to_string(needed));
     const std::vector<double>& column = c.target == "obstacle_cl"         ? s.obstacleCl
                                         : c.target == "agent_cd_forecast" ? s.agentCd
                                                                           : s.obstacleY;
@@ -247,10 +247,9 @@ PerceiveData loadPerceiveData(const PerceiveConfig& c, const PerceiveOptions& op
     checkSet(d.tests.back());
     if (std::abs(d.tests.back().sampleInterval - d.train.sampleInterval) >
         1e-6 * d.train.sampleInterval)
-      throw TrainingError(path + ": sample interval " +
-                          formatNumber(d.tests.back().sampleInterval) +
-                          " differs from the training set's " +
-                          formatNumber(d.train.sampleInterval));
+      throw TrainingError(
+          path + ": sample interval " + formatNumber(d.tests.back().sampleInterval) +
+          " differs from the training set's " + formatNumber(d.train.sampleInterval));
   }
 
   // The label budget and its validation slice, in time: [0, split) trains, [split, labelled)
@@ -259,16 +258,15 @@ PerceiveData loadPerceiveData(const PerceiveConfig& c, const PerceiveOptions& op
   if (c.labelUnits > 0) {
     d.labelledFrames = int(std::llround(c.labelUnits / d.train.sampleInterval));
     if (d.labelledFrames > d.train.frames())
-      throw TrainingError(options.configPath + ": field 'labelUnits' = " +
-                          formatNumber(c.labelUnits) + " exceeds the " +
+      throw TrainingError(options.configPath +
+                          ": field 'labelUnits' = " + formatNumber(c.labelUnits) + " exceeds the " +
                           formatNumber(d.train.sampleInterval * d.train.frames()) +
                           " time units of " + d.train.path);
   }
   d.validationFrames = int(std::llround(c.validationFraction * d.labelledFrames));
   const int split = d.labelledFrames - d.validationFrames;
   d.trainTarget = targetOf(d.train, c.target);
-  const std::vector<int> trainStarts =
-      windowsWithLabels(d.trainTarget, 0, split - w, 1, c);
+  const std::vector<int> trainStarts = windowsWithLabels(d.trainTarget, 0, split - w, 1, c);
   if (trainStarts.empty())
     throw TrainingError(d.train.path + ": no training window of " + std::to_string(w) +
                         " frames with a label fits in its first " + std::to_string(split) +
@@ -291,7 +289,8 @@ PerceiveData loadPerceiveData(const PerceiveConfig& c, const PerceiveOptions& op
   }
   for (const Series& s : d.tests) {
     const Target t = targetOf(s, c.target);
-    d.testData.push_back(labelled(s, t, windowsWithLabels(t, 0, s.frames() - w, c.evalStride, c), c));
+    d.testData.push_back(
+        labelled(s, t, windowsWithLabels(t, 0, s.frames() - w, c.evalStride, c), c));
     if (d.testData.back().starts.empty())
       throw TrainingError(s.path + ": no window with a defined " + c.target + " label");
   }
@@ -323,8 +322,8 @@ struct Agent {
 };
 
 // Mean squared error in the target's units; `prediction` receives each window's estimate.
-double score(const learning::PerceptionNet<float>& net, const Labelled& data,
-             const PerceiveData& d, int window, std::vector<double>* prediction) {
+double score(const learning::PerceptionNet<float>& net, const Labelled& data, const PerceiveData& d,
+             int window, std::vector<double>* prediction) {
   double sum = 0;
   for (size_t i = 0; i < data.starts.size(); i += kEvaluationBatch) {
     const size_t n = std::min<size_t>(kEvaluationBatch, data.starts.size() - i);
@@ -360,9 +359,9 @@ std::vector<Agent> makeAgents(const PerceiveConfig& c, const PerceiveOptions& op
   Agent baseline;
   baseline.name = "baseline";
   baseline.net = std::make_unique<learning::PerceptionNet<float>>(netConfig, seed);
-  baseline.net->encoder.standardisation =
-      agents.empty() ? learning::Standardisation<float>::fit(d.train.p)
-                     : agents.front().net->encoder.standardisation;
+  baseline.net->encoder.standardisation = agents.empty()
+                                              ? learning::Standardisation<float>::fit(d.train.p)
+                                              : agents.front().net->encoder.standardisation;
   agents.push_back(std::move(baseline));
   const double encoderRate = c.encoderLearningRate > 0 ? c.encoderLearningRate : c.learningRate;
   for (Agent& a : agents) {
@@ -429,8 +428,8 @@ json evaluateAgent(Agent& a, const PerceiveData& d, const PerceiveConfig& c, int
     a.minTest = mean, a.minStep = step, a.minTestRmse = std::sqrt(mean),
     a.trainMseAtMin = a.lastTrainMse;
   // The selected step: minimum validation MSE, or without validation the test minimum.
-  const bool selected = d.validation.starts.empty() ? a.minStep == step
-                                                    : validation < a.selectedValidation;
+  const bool selected =
+      d.validation.starts.empty() ? a.minStep == step : validation < a.selectedValidation;
   if (selected) {
     a.selectedValidation = validation, a.selectedTest = mean, a.selectedStep = step;
     a.selectedPredictions = {
@@ -541,24 +540,25 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
   progress << "perceive: " << d.train.path << ": target " << config.target << ", "
            << (d.lastStart - d.firstStart + 1) << " training windows in the first "
            << d.labelledFrames << " frames (" << d.validation.starts.size()
-           << " validation windows in the last " << d.validationFrames << "); "
-           << d.testData.size() << " test sets (" << d.testData[0].starts.size() << " windows in "
-           << d.tests[0].name << "); " << config.seeds << " seeds x " << agentNames.size()
-           << " agents x " << config.steps << " steps, window " << w << ", label lag "
-           << config.labelLag << "\n";
+           << " validation windows in the last " << d.validationFrames << "); " << d.testData.size()
+           << " test sets (" << d.testData[0].starts.size() << " windows in " << d.tests[0].name
+           << "); " << config.seeds << " seeds x " << agentNames.size() << " agents x "
+           << config.steps << " steps, window " << w << ", label lag " << config.labelLag << "\n";
 
   PerceiveResult result;
-  json summary = {{"agents", json::object()}, {"tests", json::array()}, {"target", manifest["target"]}};
+  json summary = {
+      {"agents", json::object()}, {"tests", json::array()}, {"target", manifest["target"]}};
   for (const Series& s : d.tests) summary["tests"].push_back(s.name);
-  json predictions = {{"tests", json::object()}, {"agents", json::object()},
-                      {"target", manifest["target"]}};
+  json predictions = {
+      {"tests", json::object()}, {"agents", json::object()}, {"target", manifest["target"]}};
   for (size_t t = 0; t < d.tests.size(); ++t) {
     predictions["tests"][d.tests[t].name] = {{"time", d.tests[t].time},
                                              {"obstacle_y", d.tests[t].obstacleY},
                                              {"label_time", d.testData[t].times}};
     if (config.target != "obstacle_y") {
       std::vector<double> labels(size_t(d.testData[t].labels.cols()));
-      for (size_t i = 0; i < labels.size(); ++i) labels[i] = d.testData[t].labels(0, Eigen::Index(i));
+      for (size_t i = 0; i < labels.size(); ++i)
+        labels[i] = d.testData[t].labels(0, Eigen::Index(i));
       predictions["tests"][d.tests[t].name]["label"] = labels;
     }
   }
@@ -649,8 +649,8 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
     s["selectedTestMseSpread"] = spreadOf(r.selectedTestMse);
     s["finalTrainMseMean"] = meanOf(r.finalTrainMse);
     text << "  " << name << ": selected " << meanOf(r.selectedTestMse) << " +- "
-         << spreadOf(r.selectedTestMse) << ", minimum " << r.mean << " +- " << r.spread
-         << " (RMSE " << std::sqrt(r.mean) << "; seeds:";
+         << spreadOf(r.selectedTestMse) << ", minimum " << r.mean << " +- " << r.spread << " (RMSE "
+         << std::sqrt(r.mean) << "; seeds:";
     for (double x : r.minTestMse) text << " " << x;
     text << "), final train MSE " << meanOf(r.finalTrainMse) << "\n";
   }

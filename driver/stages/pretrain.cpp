@@ -157,6 +157,71 @@ learning::PretrainStats evaluate(const learning::PerceptionNet<float>& net,
   return total;
 }
 
+// The config of this invocation: the file's (or the defaults) for a fresh run; on --resume the
+// checkpoint's, of which a given file may change only the length (constant schedule) and the
+// thread count. Fills `checkpoint` (and the file it came from) on --resume.
+PretrainConfig resolveConfig(const PretrainOptions& options, const RunFolder& run,
+                             std::ostream& progress, json& checkpoint,
+                             std::string& checkpointUsed) {
+  PretrainConfig config = options.configPath.empty()
+                              ? parsePretrainConfig(json::object(), "<defaults>")
+                              : loadPretrainConfig(options.configPath);
+  if (!options.resume) {
+    run.refuseCheckpoint();
+    return config;
+  }
+  checkpoint = run.readCheckpoint(progress, checkpointUsed);
+  const PretrainConfig saved = parsePretrainConfig(checkpoint.at("config"), checkpointUsed);
+  if (options.configPath.empty()) return saved;
+  json a = saved.toJson(), b = config.toJson();
+  a.erase("threads"), b.erase("threads");
+  if (saved.lrSchedule == "constant") a.erase("steps"), b.erase("steps");
+  for (auto it = a.begin(); it != a.end(); ++it)
+    if (b[it.key()] != it.value())
+      throw TrainingError(options.configPath + ": field '" + it.key() +
+                          "' = " + b[it.key()].dump() + " differs from the checkpoint's " +
+                          it.value().dump() + " (" + checkpointUsed + ")");
+  return config;
+}
+
+// The series split in time: the first frames train, the last validationFraction validate, and no
+// window (with its targets) crosses the split.
+struct PretrainSplit {
+  Series series;
+  int trainFrames = 0, validationFrames = 0;
+  int span = 0;  // frames from a window's first to its last target
+  Mat<float> train, validation;
+  std::vector<int> validationStarts;  // the scored validation windows
+};
+
+PretrainSplit splitInTime(const std::string& path, const PretrainConfig& config) {
+  PretrainSplit d;
+  d.series = loadSeries(path, 0);  // the network takes its tap count
+  const int frames = d.series.frames();
+  d.validationFrames = int(std::llround(config.validationFraction * frames));
+  d.trainFrames = frames - d.validationFrames;
+  d.span = config.window + config.horizon * kFuture;
+  if (d.trainFrames < d.span)
+    throw TrainingError(path + ": a window of " + std::to_string(config.window) + " frames plus " +
+                        std::to_string(kFuture) + " targets" +
+                        (config.horizon > 1 ? " " + std::to_string(config.horizon) + " frames apart"
+                                            : std::string()) +
+                        " needs " + std::to_string(d.span) + " frames, the training split has " +
+                        std::to_string(d.trainFrames) + " (" + std::to_string(frames) +
+                        " samples, validationFraction " + formatNumber(config.validationFraction) +
+                        ")");
+  if (d.validationFrames > 0 && d.validationFrames < d.span)
+    throw TrainingError(
+        path + ": the validation split has " + std::to_string(d.validationFrames) +
+        " frames, a window needs " + std::to_string(d.span) +
+        " (raise validationFraction, shorten the window, or set validationFraction 0)");
+  d.train = d.series.p.leftCols(d.trainFrames);
+  d.validation = d.series.p.rightCols(d.validationFrames);
+  if (d.validationFrames)
+    d.validationStarts = evenlySpaced(0, d.validationFrames - d.span, config.validationWindows);
+  return d;
+}
+
 }  // namespace
 
 json PretrainConfig::toJson() const { return pretrainConfigSchema().toJson(*this); }
@@ -178,57 +243,20 @@ PretrainResult runPretrain(const PretrainOptions& options) {
   const auto file = [&](const char* name) { return run.file(name); };
   const std::string lossPath = file("loss.jsonl");
 
-  PretrainConfig config = options.configPath.empty()
-                              ? parsePretrainConfig(json::object(), "<defaults>")
-                              : loadPretrainConfig(options.configPath);
   json checkpoint;
   std::string checkpointUsed;
-  if (options.resume) {
-    checkpoint = run.readCheckpoint(progress, checkpointUsed);
-    const PretrainConfig saved = parsePretrainConfig(checkpoint.at("config"), checkpointUsed);
-    if (!options.configPath.empty()) {
-      // Only the length (with a constant schedule) and the thread count may change on resume.
-      json a = saved.toJson(), b = config.toJson();
-      a.erase("threads"), b.erase("threads");
-      if (saved.lrSchedule == "constant") a.erase("steps"), b.erase("steps");
-      for (auto it = a.begin(); it != a.end(); ++it)
-        if (b[it.key()] != it.value())
-          throw TrainingError(options.configPath + ": field '" + it.key() +
-                              "' = " + b[it.key()].dump() + " differs from the checkpoint's " +
-                              it.value().dump() + " (" + checkpointUsed + ")");
-    } else {
-      config = saved;
-    }
-  } else {
-    run.refuseCheckpoint();
-  }
+  const PretrainConfig config = resolveConfig(options, run, progress, checkpoint, checkpointUsed);
   learning::set_num_threads(config.threads);
 
   // ---- Data and the split in time ----
-  const Series series = loadSeries(options.data, 0);  // the network takes its tap count
+  const PretrainSplit split = splitInTime(options.data, config);
+  const Series& series = split.series;
   const int frames = series.frames();
-  const int validationFrames = int(std::llround(config.validationFraction * frames));
-  const int trainFrames = frames - validationFrames;
-  const int span = config.window + config.horizon * kFuture;
-  if (trainFrames < span)
-    throw TrainingError(options.data + ": a window of " + std::to_string(config.window) +
-                        " frames plus " + std::to_string(kFuture) + " targets" +
-                        (config.horizon > 1 ? " " + std::to_string(config.horizon) + " frames apart"
-                                            : std::string()) +
-                        " needs " + std::to_string(span) + " frames, the training split has " +
-                        std::to_string(trainFrames) + " (" + std::to_string(frames) +
-                        " samples, validationFraction " + formatNumber(config.validationFraction) +
-                        ")");
-  if (validationFrames > 0 && validationFrames < span)
-    throw TrainingError(
-        options.data + ": the validation split has " + std::to_string(validationFrames) +
-        " frames, a window needs " + std::to_string(span) +
-        " (raise validationFraction, shorten the window, or set validationFraction 0)");
-  const Mat<float> train = series.p.leftCols(trainFrames);
-  const Mat<float> validation = series.p.rightCols(validationFrames);
-  const std::vector<int> validationStarts =
-      validationFrames ? evenlySpaced(0, validationFrames - span, config.validationWindows)
-                       : std::vector<int>{};
+  const int trainFrames = split.trainFrames, validationFrames = split.validationFrames;
+  const Mat<float>& train = split.train;
+  const Mat<float>& validation = split.validation;
+  const std::vector<int>& validationStarts = split.validationStarts;
+  const int span = split.span;
 
   // ---- Model, optimiser, data order ----
   const learning::TargetMode mode = learning::target_mode_from_string(config.target);
@@ -412,7 +440,8 @@ PretrainResult runPretrain(const PretrainOptions& options) {
        validationStarts.empty()
            ? json(nullptr)
            : json{{"learned", {result.validation.cosine1, result.validation.cosine2}},
-                  {"persistence", {result.validation.persistence1, result.validation.persistence2}}}},
+                  {"persistence",
+                   {result.validation.persistence1, result.validation.persistence2}}}},
       {"collapse", result.collapse},
       {"wallSeconds", result.wallSeconds},
       {"stepsThisRun", step - startStep},
@@ -426,10 +455,10 @@ PretrainResult runPretrain(const PretrainOptions& options) {
     if (!problem.empty()) progress << "pretrain: warning: no loss.png (" << problem << ")\n";
   }
   if (!validationStarts.empty())
-    progress << "pretrain: validation cosines t+" << config.horizon << ", t+"
-             << 2 * config.horizon << ": learned " << result.validation.cosine1 << ", "
-             << result.validation.cosine2 << "; persistence (z_t) " << result.validation.persistence1
-             << ", " << result.validation.persistence2 << "\n";
+    progress << "pretrain: validation cosines t+" << config.horizon << ", t+" << 2 * config.horizon
+             << ": learned " << result.validation.cosine1 << ", " << result.validation.cosine2
+             << "; persistence (z_t) " << result.validation.persistence1 << ", "
+             << result.validation.persistence2 << "\n";
   progress << "pretrain: wrote " << file("encoder.json") << " after " << step << " steps in "
            << formatDuration(result.wallSeconds) << " (" << result.stepsPerSecond << " steps/s)\n";
   return result;

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 
 #include "driver/fluid/openfoam_environment.hpp"
@@ -42,6 +44,27 @@ TEST(Divergence, NonFiniteOrAbsurdValuesAreNamed) {
   s = healthy();
   s.p[3] = 2000;
   EXPECT_NE(divergenceIn(s)->find("tap 3 pressure = 2000"), std::string::npos);
+}
+
+// A solver log's floating-point exception: the trap's stack trace or the shell's message, never
+// the banner line that says trapping is on (a solver cancelled at start-up ends near it; this
+// was taken for a divergence once, in the slurm scancel test under load).
+TEST(FloatingPointException, TheTrapsTraceCountsTheBannerDoesNot) {
+  const std::filesystem::path log =
+      std::filesystem::temp_directory_path() / "perceptfoam_fpe_test.log";
+  const auto write = [&](const std::string& text) { std::ofstream(log) << text; };
+  const std::string banner =
+      "Build  : v1912\nsigStopAtWriteNow : Enabling termination on SIGTERM\n"
+      "trapFpe: Floating point exception trapping enabled (FOAM_SIGFPE).\n"
+      "Create time\nStarting time loop\nTime = 2.02\n";
+  write(banner);
+  EXPECT_FALSE(floatingPointExceptionIn(log));
+  write(banner + "#0  Foam::error::printStack(Foam::Ostream&) at ??:?\n"
+                 "#1  Foam::sigFpe::sigHandler(int) at ??:?\n#2  ? in /lib/libc.so.6\n");
+  EXPECT_TRUE(floatingPointExceptionIn(log));
+  write(banner + "Floating point exception (core dumped)\n");
+  EXPECT_TRUE(floatingPointExceptionIn(log));
+  std::filesystem::remove(log);
 }
 
 }  // namespace

@@ -7,9 +7,9 @@
 #include <filesystem>
 #include <sstream>
 
+#include "driver/core/array_file.hpp"
 #include "driver/core/dataset.hpp"
 #include "driver/core/process.hpp"
-#include "driver/core/array_file.hpp"
 #include "driver/stages/infer.hpp"
 #include "driver/stages/perceive.hpp"
 #include "driver/stages/pretrain.hpp"
@@ -238,9 +238,9 @@ TEST(Pretrain, BadDataSetsGiveErrorsNamingTheFile) {
                                            {"checkpointEvery", 4},
                                            {"validationFraction", 0}}),
             "(no error)");
-  EXPECT_EQ(learning::load_perception_net<float>(folder.file("run_narrow/encoder.json"))
-                .encoder.taps(),
-            100);
+  EXPECT_EQ(
+      learning::load_perception_net<float>(folder.file("run_narrow/encoder.json")).encoder.taps(),
+      100);
   EXPECT_EQ(
       run(folder.file("short.h5"), {{"window", 100}}),
       folder.file("short.h5") +
@@ -368,7 +368,7 @@ TEST(Perceive, LabelBudgetAndValidationSliceSelectTheReportedStep) {
   const json manifest = learning::read_json_file(folder.file("perceive/manifest.json"));
   EXPECT_EQ(manifest["train"]["labelledFrames"], 300);
   EXPECT_EQ(manifest["train"]["validationFrames"], 60);
-  EXPECT_EQ(manifest["train"]["trainingWindows"], 233);    // starts 0 .. 232
+  EXPECT_EQ(manifest["train"]["trainingWindows"], 233);   // starts 0 .. 232
   EXPECT_EQ(manifest["train"]["validationWindows"], 27);  // starts 240, 242, .. 292
   const auto lines = readJsonLines(folder.file("perceive/log.jsonl"));
   const PerceiveAgentResult& b = r.agents.at("baseline");
@@ -394,8 +394,9 @@ TEST(Perceive, LabelBudgetAndValidationSliceSelectTheReportedStep) {
 
   config["labelUnits"] = 60;  // the set holds 50 units
   o.configPath = writeConfig(folder, "perceive.json", config);
-  EXPECT_NE(errorOf([&] { runPerceive(o); })
-                .find("perceive.json: field 'labelUnits' = 60 exceeds the 50 time units of"),
+  EXPECT_NE(errorOf([&] {
+              runPerceive(o);
+            }).find("perceive.json: field 'labelUnits' = 60 exceeds the 50 time units of"),
             std::string::npos);
 }
 
@@ -442,18 +443,20 @@ TEST(Perceive, PretrainedAgentsShareOneBaselineAndItsBatches) {
   const auto maxChange = [&](const std::string& key) {
     double m = 0;
     for (size_t i = 0; i < before[key]["data"].size(); ++i)
-      m = std::max(m, std::abs(before[key]["data"][i].get<double>() -
-                               after[key]["data"][i].get<double>()));
+      m = std::max(
+          m, std::abs(before[key]["data"][i].get<double>() - after[key]["data"][i].get<double>()));
     return m;
   };
   EXPECT_LT(maxChange("encoder.0.weight"), 1e-6);
   EXPECT_LT(maxChange("gru.weight_hh_l0"), 1e-6);
-  EXPECT_LT(r.agents.at("h1").minTestMse[0], 0.5 * linesOf(two, "h1", 1)[0]["test_mse_mean"].get<double>());
+  EXPECT_LT(r.agents.at("h1").minTestMse[0],
+            0.5 * linesOf(two, "h1", 1)[0]["test_mse_mean"].get<double>());
 
   EXPECT_NE(errorOf([&] { parsePretrainedAgents({"baseline=" + weights}); }).find("'baseline'"),
             std::string::npos);
-  EXPECT_NE(errorOf([&] { parsePretrainedAgents({weights, weights}); })
-                .find("two --pretrained agents are named 'pretrained'"),
+  EXPECT_NE(errorOf([&] {
+              parsePretrainedAgents({weights, weights});
+            }).find("two --pretrained agents are named 'pretrained'"),
             std::string::npos);
 }
 

@@ -37,7 +37,7 @@ TEST(RlReward, EachKindOnSamplesWithKnownAnswers) {
   c.kind = "drag";
   RewardParts r = moveReward(c, fourSamples(), 0.0, 0.0);
   EXPECT_DOUBLE_EQ(r.drag, 2.5);
-  EXPECT_NEAR(r.power, 1.0, 1e-12);     // |Cl| 1 at speed 1
+  EXPECT_NEAR(r.power, 1.0, 1e-12);      // |Cl| 1 at speed 1
   EXPECT_NEAR(r.station, 0.075, 1e-12);  // (0.16 + 0.09 + 0.04 + 0.01) / 4
   EXPECT_NEAR(r.liftStd, 1.0, 1e-12);
   EXPECT_DOUBLE_EQ(r.reward, -2.5);
@@ -53,7 +53,9 @@ TEST(RlReward, EachKindOnSamplesWithKnownAnswers) {
   c.kind = "station_keeping";
   EXPECT_NEAR(moveReward(c, mirrored, 0.0, 0.0).reward, -3.25, 1e-12);
   EXPECT_THROW(moveReward(c, {}, 0.0, 0.0), std::invalid_argument);
-  EXPECT_NE(errorOf([] { parseRlConfig({{"reward", "lift"}}, "rl.json"); }).find("'reward'"),
+  EXPECT_NE(errorOf([] {
+              parseRlConfig({{"reward", "lift"}}, "rl.json");
+            }).find("'reward'"),
             std::string::npos);
 }
 
@@ -61,9 +63,8 @@ TEST(RlReward, EveryKindOnTheSyntheticEnvironmentLogsPartsThatAddUp) {
   for (const std::string kind : {"drag", "drag_power", "station_keeping", "lift_fluctuation"}) {
     TempFolder dir;
     const std::string config = dir.file("rl.json");
-    std::ofstream(config) << json{{"episodes", 2},         {"window", 10},
-                                  {"developTime", 2},      {"reward", kind},
-                                  {"powerWeight", 3},      {"stationY", 0.4},
+    std::ofstream(config) << json{{"episodes", 2},     {"window", 10},     {"developTime", 2},
+                                  {"reward", kind},    {"powerWeight", 3}, {"stationY", 0.4},
                                   {"stationWeight", 5}}
                                  .dump();
     RlOptions o = syntheticRlOptions(dir.file("out"), config);
@@ -100,14 +101,12 @@ TEST(RlReward, EveryKindOnTheSyntheticEnvironmentLogsPartsThatAddUp) {
         EXPECT_NEAR(parts["drag"].get<double>(), drag / n, 1e-9) << kind;
         EXPECT_NEAR(parts["station"].get<double>(), station / n, 1e-9) << kind;
         EXPECT_NEAR(parts["power"].get<double>(), power / n, 1e-9) << kind;
-        EXPECT_NEAR(parts["lift_std"].get<double>(), std::sqrt(cl2 / n - (cl / n) * (cl / n)),
-                    1e-9)
+        EXPECT_NEAR(parts["lift_std"].get<double>(), std::sqrt(cl2 / n - (cl / n) * (cl / n)), 1e-9)
             << kind;
-        const double want = kind == "drag"         ? -drag / n
-                            : kind == "drag_power" ? -(drag / n + 3 * power / n)
-                            : kind == "station_keeping"
-                                ? -(drag / n + 5 * station / n)
-                                : -std::sqrt(cl2 / n - (cl / n) * (cl / n));
+        const double want = kind == "drag"              ? -drag / n
+                            : kind == "drag_power"      ? -(drag / n + 3 * power / n)
+                            : kind == "station_keeping" ? -(drag / n + 5 * station / n)
+                                                        : -std::sqrt(cl2 / n - (cl / n) * (cl / n));
         EXPECT_NEAR(reward, want, 1e-9) << kind;
         ++checked;
       }

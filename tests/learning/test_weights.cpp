@@ -146,9 +146,9 @@ TEST_F(WeightsFile, AnEditedFileIsRefusedWithTheWayOutAndLoadsOnceRestamped) {
   }
   const std::string checksum = restamp_weights(path("w.json"));
   EXPECT_EQ(read_json_file(path("w.json")).at("meta").at("checksum"), checksum);
-  EXPECT_FLOAT_EQ(load_perception_net<float>(path("w.json")).head_parameters("head1")[1]
-                      .param->value(0, 0),
-                  0.75f);
+  EXPECT_FLOAT_EQ(
+      load_perception_net<float>(path("w.json")).head_parameters("head1")[1].param->value(0, 0),
+      0.75f);
   // Re-stamping does not vouch for a file that does not load.
   j.erase("gru.weight_hh_l0");
   write_json_file(path("broken.json"), j);

@@ -14,8 +14,10 @@ function(perceptfoam_solver_test name source)
 endfunction()
 
 perceptfoam_solver_test(solver_tests solver_test.cpp driver_stages fault_table)
-gtest_discover_tests(solver_tests PROPERTIES LABELS solver TIMEOUT 600 DISCOVERY_TIMEOUT 60
-                     FIXTURES_REQUIRED fault_table)
+# DISCOVERY_TIMEOUT before PROPERTIES: after it, it would end the property list and drop what
+# follows (FIXTURES_REQUIRED was lost so, and faults.table could run before these tests).
+gtest_discover_tests(solver_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES LABELS solver TIMEOUT 600 FIXTURES_REQUIRED fault_table)
 
 # The driver's command line: a bad config is rejected with file, field and range, nothing written.
 add_test(NAME cli.gen_case_rejects_out_of_range_field

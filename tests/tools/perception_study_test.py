@@ -56,6 +56,8 @@ plan = {
     "protocols": {"full": {"trainEncoder": True}, "probe": {"trainEncoder": False}},
     "label_units": [40, 100],
     "paper_ratio": 1.61,
+    "targets": {"obstacle_y": {},
+                "obstacle_velocity": {"target": "obstacle_velocity", "standardiseLabels": True}},
 }
 with tempfile.TemporaryDirectory() as tmp:
     folder = Path(tmp) / "study"
@@ -66,13 +68,14 @@ with tempfile.TemporaryDirectory() as tmp:
     r = run("plan", str(folder), "--plan", str(plan_file))
     check(r.returncode == 0, f"plan: {r.stderr}")
     r = run("run", str(folder), "--driver", driver, "--jobs", "2")
-    check(r.returncode == 0 and "12/12 jobs done" in r.stdout, f"run: {r.stdout}\n{r.stderr}")
+    check(r.returncode == 0 and "20/20 jobs done" in r.stdout, f"run: {r.stdout}\n{r.stderr}")
     # Resume: a lost result is made again, and nothing else.
-    (folder / "perceive/probe_100_seed2/summary.json").unlink()
+    (folder / "perceive/obstacle_y/probe_100_seed2/summary.json").unlink()
     before = len((folder / "progress.jsonl").read_text().splitlines())
     r = run("run", str(folder), "--driver", driver)
     events = [json.loads(l) for l in (folder / "progress.jsonl").read_text().splitlines()][before:]
-    check([e["job"] for e in events if e["event"] == "start"] == ["perceive probe 100 units seed 2"],
+    check([e["job"] for e in events if e["event"] == "start"]
+          == ["obstacle_y: perceive probe 100 units seed 2"],
           f"resume ran {events}")
     # A changed protocol is refused in the same folder.
     plan_file.write_text(json.dumps(dict(plan, seeds=[1, 2, 3])))
@@ -85,14 +88,15 @@ with tempfile.TemporaryDirectory() as tmp:
     summary = json.loads((out / "summary.json").read_text())
     check(summary["complete"], "summary complete")
     cells = summary["cells"]
-    check(len(cells) == 2 * 2 * 2, f"{len(cells)} cells (2 h x 2 protocols x 2 budgets)")
+    check(len(cells) == 2 * 2 * 2 * 2, f"{len(cells)} cells (2 targets x 2 h x 2 protocols x 2 budgets)")
     for c in cells:
         for key in ("horizon", "protocol", "label_units", "seeds", "baseline_mse",
                     "pretrained_mse", "ratio", "ci95", "p"):
             check(key in c, f"cell field {key}")
         # The cell's numbers are the runs' own: the seed's summary, its agent, its endpoint.
-        per = json.loads((folder / f"perceive/{c['protocol']}_{c['label_units']:g}_seed1"
-                          / "summary.json").read_text())
+        per = json.loads((folder / f"perceive/{c['target']}/{c['protocol']}_"
+                          f"{c['label_units']:g}_seed1" / "summary.json").read_text())
+        check(per["target"]["name"] == c["target"], "the cell's runs are of its target")
         check(c["pretrained_mse"][0] == per["agents"][f"h{c['horizon']}"]["seeds"][0]
               ["selectedTestMse"], "pretrained_mse is the selected test MSE of agent h")
         check(c["baseline_mse"][0] == per["agents"]["baseline"]["seeds"][0]["selectedTestMse"],
@@ -101,11 +105,31 @@ with tempfile.TemporaryDirectory() as tmp:
                                             zip(c["baseline_mse"], c["pretrained_mse"])) / 2)),
               "ratio is the geometric mean of the per-seed ratios")
         check("p_holm" in c and c["p_holm"] >= c["p"], "Holm-adjusted p")
+    tasks = summary["tasks"]
+    check(sorted(t["name"] for t in tasks) == ["obstacle_velocity (h = 1)", "obstacle_velocity (h = 3)",
+                                                 "obstacle_y (h = 1)", "obstacle_y (h = 3)"],
+          f"tasks {[t['name'] for t in tasks]}")
+    for t in tasks:
+        for key in ("name", "kind", "metric", "pretrained", "baseline", "ratio", "ci95"):
+            check(key in t, f"task field {key}")
     check(len(summary["pretext"]) == 4 and all(len(p["persistence"]) == 2
                                                for p in summary["pretext"]),
           "pretext cosines beside persistence for every pretraining run")
     for png in ("ratio_vs_budget.png", "loss_curves.png", "trajectories.png"):
         check((out / png).exists() and (out / png).stat().st_size > 10000, png)
+
+    # A later study on the same data takes this one's encoders instead of pretraining again.
+    later = Path(tmp) / "later"
+    plan_file.write_text(json.dumps(dict(plan, pretrained_from=str(folder), seeds=[1],
+                                         label_units=[100], protocols={"full": {}},
+                                         targets={"obstacle_cl": {"target": "obstacle_cl"}})))
+    r = run("plan", str(later), "--plan", str(plan_file))
+    r = run("run", str(later), "--driver", driver)
+    check(r.returncode == 0 and "1/1 jobs done" in r.stdout, f"later study: {r.stdout}{r.stderr}")
+    m = json.loads((later / "perceive/full_100_seed1/manifest.json").read_text())
+    check(m["pretrained"]["h3"] == str(folder / "pretrain/h3_seed1/encoder.json"),
+          f"the later study's encoders: {m['pretrained']}")
+    check(not (later / "pretrain").exists(), "the later study pretrains nothing")
 
 print("perception_study: " + ("ok" if not failures else f"{len(failures)} failures"))
 sys.exit(1 if failures else 0)

@@ -23,6 +23,8 @@
 #                    (3 seeds) and stationary references over the same developed flow.
 #                    ARMS=references runs only the references (one core), ARMS=learners only the
 #                    learners; `pack` keeps runs/rl-paperSmall/out (tools/pack_run_folder.sh)
+#   rl-medium-calibration  the stationary and random references on the medium mesh, ~200 units
+#                    each (tools/plans/rl-medium-*.json), one core
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -61,7 +63,12 @@ command_of() {
         all) echo "$rl --encoder pretrained --repeats 5 & $rl --encoder baseline --repeats 5 & wait; $rl --encoder random --repeats 3 & $rl --encoder stationary --repeats 1 & wait" ;;
         *) echo "campaign: ARMS=${ARMS} (allowed: all, learners, references)" >&2; exit 2 ;;
       esac ;;
-    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, rl-paperSmall)" >&2; exit 2 ;;
+    rl-medium-calibration)
+      # Issue 22 item 7: the small mesh's level against the medium one, the references only,
+      # ~200 units each after a 150-unit developed flow (~550 units at ~25 s/unit: ~4 core-hours).
+      rl="$bin/driver rl --preset paperSmall --out $runs/out --resume --no-plot"
+      echo "$rl --config $root/tools/plans/rl-medium-stationary.json --encoder stationary && $rl --config $root/tools/plans/rl-medium-random.json --encoder random" ;;
+    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, rl-paperSmall, rl-medium-calibration)" >&2; exit 2 ;;
   esac
 }
 cases_of() { find "$runs" -mindepth 2 -maxdepth 3 -name perceptfoam.json -printf '%h\n' 2>/dev/null | sort; }
@@ -84,7 +91,8 @@ case "$action" in
     if [ "$name" = perception-paper ] && [ -f "$partial/study.tar.xz" ] && [ ! -d "$runs/study" ]; then
       echo "campaign: unpacking $partial/study.tar.xz"
       tar -xJf "$partial/study.tar.xz" -C "$runs"
-    elif [ "$name" = rl-paperSmall ] && [ -d "$partial" ] && [ ! -d "$runs/out" ]; then
+    elif { [ "$name" = rl-paperSmall ] || [ "$name" = rl-medium-calibration ]; } &&
+         [ -d "$partial" ] && [ ! -d "$runs/out" ]; then
       for pack in "$partial"/*.tar.xz; do
         [ "$(basename "$pack")" = bin.tar.xz ] && continue
         echo "campaign: unpacking $pack"
@@ -145,7 +153,7 @@ case "$action" in
       echo "campaign: packed $runs/study into $partial/study.tar.xz ($(du -h "$partial/study.tar.xz" | cut -f1))"
       exit 0
     fi
-    if [ "$name" = rl-paperSmall ]; then
+    if [ "$name" = rl-paperSmall ] || [ "$name" = rl-medium-calibration ]; then
       # Run folders whole (checkpoints, logs, snapshots), each case's two latest states.
       tools/pack_run_folder.sh "$runs/out" "$partial"
       exit 0

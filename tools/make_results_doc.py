@@ -363,8 +363,9 @@ def datasets_section(page):
         notes.append(f"the first {n:,} samples of `{rel(path)}` "
                      f"{'equal' if equal else 'differ from'} `{rel(short)}` "
                      f"{'in every column, bit for bit' if equal else ''}".rstrip())
+    # The packed cases (bin.tar.xz holds the campaign's frozen binaries, not a set).
     partial = sorted(p.name.split(".")[0] for p in (DATA / "partial" / "datasets-paper")
-                     .glob("*.tar.xz"))
+                     .glob("*.tar.xz") if p.name != "bin.tar.xz")
     if notes:
         page.add("Check: " + "; ".join(notes) + ".")
     if partial:

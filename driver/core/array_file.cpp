@@ -9,18 +9,6 @@
 namespace perceptfoam {
 namespace {
 
-void writeStringAttribute(hid_t file, const char* name, const std::string& value) {
-  Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
-  H5Tset_size(type.get(), H5T_VARIABLE);
-  H5Tset_cset(type.get(), H5T_CSET_UTF8);
-  Handle scalar(H5Screate(H5S_SCALAR), H5Sclose);
-  Handle attribute(H5Acreate2(file, name, type.get(), scalar.get(), H5P_DEFAULT, H5P_DEFAULT),
-                   H5Aclose);
-  const char* text = value.c_str();
-  if (!attribute.valid() || H5Awrite(attribute.get(), type.get(), &text) < 0)
-    throw DataSetError(std::string("attribute '") + name + "' (" + hdf5Message() + ")");
-}
-
 std::string readStringAttribute(hid_t file, const char* name) {
   if (H5Aexists(file, name) <= 0) throw DataSetError(std::string("no attribute '") + name + "'");
   Handle attribute(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
@@ -63,8 +51,10 @@ void writeFile(const std::string& file, const std::string& format, const nlohman
                                                 H5P_DEFAULT, a.values.data()) < 0))
       throw DataSetError("dataset '" + a.name + "' (" + hdf5Message() + ")");
   }
-  writeStringAttribute(h5.get(), "format", format);
-  writeStringAttribute(h5.get(), "manifest", manifest.dump(2));
+  for (const auto& [name, value] :
+       {std::pair<const char*, std::string>{"format", format}, {"manifest", manifest.dump(2)}})
+    if (!writeStringAttribute(h5.get(), name, value))
+      throw DataSetError(std::string("attribute '") + name + "' (" + hdf5Message() + ")");
   if (H5Fflush(h5.get(), H5F_SCOPE_GLOBAL) < 0 || !h5.close())
     throw DataSetError("the file (flush: " + hdf5Message() + ")");
 }

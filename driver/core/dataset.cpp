@@ -79,21 +79,10 @@ void writeFile(const std::string& file, const DataSet& data) {
     fail("dataset 'p'");
   }
 
-  // String attributes as variable-length UTF-8, which h5py returns as str.
-  auto writeString = [&](const char* name, const std::string& value) {
-    Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
-    H5Tset_size(type.get(), H5T_VARIABLE);
-    H5Tset_cset(type.get(), H5T_CSET_UTF8);
-    Handle scalar(H5Screate(H5S_SCALAR), H5Sclose);
-    Handle attribute(H5Acreate2(h5.get(), name, type.get(), scalar.get(), H5P_DEFAULT, H5P_DEFAULT),
-                     H5Aclose);
-    const char* text = value.c_str();
-    if (!attribute.valid() || H5Awrite(attribute.get(), type.get(), &text) < 0) {
-      fail(std::string("attribute '") + name + "'");
-    }
-  };
-  writeString("format", "perceptfoam dataset v1");
-  writeString("manifest", data.manifest.dump(2));
+  if (!writeStringAttribute(h5.get(), "format", "perceptfoam dataset v1"))
+    fail("attribute 'format'");
+  if (!writeStringAttribute(h5.get(), "manifest", data.manifest.dump(2)))
+    fail("attribute 'manifest'");
 
   if (H5Fflush(h5.get(), H5F_SCOPE_GLOBAL) < 0 || !h5.close()) fail("the file (flush)");
 }

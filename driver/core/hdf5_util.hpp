@@ -64,4 +64,16 @@ inline std::string hdf5Message() {
   return message.empty() ? "HDF5 error" : message;
 }
 
+// A string attribute as variable-length UTF-8 (h5py returns it as str); false on failure.
+inline bool writeStringAttribute(hid_t file, const char* name, const std::string& value) {
+  Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(type.get(), H5T_VARIABLE);
+  H5Tset_cset(type.get(), H5T_CSET_UTF8);
+  Handle scalar(H5Screate(H5S_SCALAR), H5Sclose);
+  Handle attribute(H5Acreate2(file, name, type.get(), scalar.get(), H5P_DEFAULT, H5P_DEFAULT),
+                   H5Aclose);
+  const char* text = value.c_str();
+  return attribute.valid() && H5Awrite(attribute.get(), type.get(), &text) >= 0;
+}
+
 }  // namespace perceptfoam

@@ -65,6 +65,7 @@ add_library(driver_stages STATIC
   stages/rl_run.cpp
   stages/rl_episode.cpp
   stages/rl_reward.cpp
+  stages/rl_task_environment.cpp
 )
 target_link_libraries(driver_stages PUBLIC driver_fluid perceptfoam_learning)
 perceptfoam_warnings(driver_stages)

@@ -44,6 +44,23 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
            COMMAND sh -c "\"$1\" config-docs | diff -u \"$2\" - && echo docs/config.md is current"
                    config_docs $<TARGET_FILE:driver> ${PROJECT_SOURCE_DIR}/docs/config.md)
   set_tests_properties(driver.config_docs PROPERTIES LABELS driver)
+  # The Python module perceptfoam (python/): Gymnasium's API on the synthetic wake, with a numpy
+  # policy gradient that must find the known optimum against a no-update control; and two steps
+  # on the real solver, checked against the samples it wrote.
+  if(TARGET perceptfoam_core)
+    add_test(NAME python.env_synthetic
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/env_synthetic_test.py
+                     $<TARGET_FILE:driver>)
+    set_tests_properties(python.env_synthetic PROPERTIES LABELS driver
+                         ENVIRONMENT PYTHONPATH=${CMAKE_BINARY_DIR}/python)
+    if(PERCEPTFOAM_BUILD_OPENFOAM_PLUGIN)
+      add_test(NAME python.env_openfoam
+               COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/env_openfoam_test.py
+                       ${CMAKE_BINARY_DIR}/solver-tests/python-env)
+      set_tests_properties(python.env_openfoam PROPERTIES LABELS solver TIMEOUT 600
+                           ENVIRONMENT PYTHONPATH=${CMAKE_BINARY_DIR}/python)
+    endif()
+  endif()
   if(PERCEPTFOAM_BUILD_OPENFOAM_PLUGIN)
     add_subdirectory(solver)
     add_subdirectory(slurm)

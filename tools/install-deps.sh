@@ -8,6 +8,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-matplotlib python3-numpy python3-h5py python3-scipy   # scipy.stats: the studies' tests
   python3-torch                 # the PyTorch round trip of the weights files (tools.torch_roundtrip)
+  python3-dev pybind11-dev      # the Python module perceptfoam (python/, Gymnasium API)
   bzip2 xz-utils patch          # unpacking OpenFOAM's source package for its headers
   slurm-wlm munge               # the slurm executor's tests: a one-node cluster (tools/slurm-local.sh)
 )

@@ -25,6 +25,8 @@ json developedKey(const RlConfig& c, const std::string& environment) {
           {"window", c.window}};
 }
 
+}  // namespace
+
 Developed prepareDeveloped(const RlConfig& c, const RlOptions& o, std::ostream& progress) {
   Developed d;
   d.dir = fs::path(o.out) / "developed";
@@ -68,8 +70,6 @@ Developed prepareDeveloped(const RlConfig& c, const RlOptions& o, std::ostream& 
       {{"key", key}, {"time", d.time}, {"agentY", d.agentY}, {"frames", d.frames.frames}});
   return d;
 }
-
-}  // namespace
 
 RlResult runRl(const RlOptions& options) {
   std::ostream& progress = options.progress ? *options.progress : std::cerr;

@@ -4,9 +4,10 @@
 // the next position, across the centreline at |y'| = posMax (a_pos + 1) / 2, reached at mean
 // speed a_vel along a half-cosine, taking at least minMoveTime; the reward is minus the agent's
 // mean Cd over the move (config `reward`: or drag plus the power spent, station keeping, lift
-// fluctuation; rl_reward.hpp). An episode is `actionsPerEpisode` actions of one continuing simulation
-// started from developed flow (a state made once per output folder and reused by every run);
-// each episode ends with a saved solver state and a checkpoint, so a run killed anywhere resumes
+// fluctuation; rl_reward.hpp). An episode is `actionsPerEpisode` actions of one continuing
+// simulation started from developed flow (a state made once per output folder and reused by every
+// run); each episode ends with a saved solver state and a checkpoint, so a run killed anywhere
+// resumes
 // (--resume) with the same learning curve as an uninterrupted one.
 //
 // Encoders: "pretrained" (perception layers of both networks from a `driver pretrain` file),
@@ -98,6 +99,19 @@ RlConfig rlPreset(const std::string& name);
 RlConfig parseRlConfig(const nlohmann::json& j, const std::string& source, RlConfig base = {});
 // The field table: parsing, toJson, --help-config and docs/config.md come from it.
 const ConfigSchema<RlConfig>& rlConfigSchema();
+
+// ---- One action of the task: what `driver rl` and the Python environment both do ----
+struct ActionOutcome {
+  PhysicalAction action;
+  AgentMove move;
+  double yBefore = 0, tBefore = 0;  // agent position and time when the move started
+  std::vector<Sample> samples;      // those of the move, times in (tBefore, tBefore + duration]
+  RewardParts reward;
+};
+// Maps the policy output (x0, x1) to a move from the agent's position (physicalAction, agentMove),
+// steps `env` and scores the move with c.reward. Throws SolverError when no samples come back.
+ActionOutcome takeAction(FluidEnvironment& env, const RlConfig& c, double x0, double x1,
+                         bool saveStateAfter);
 
 struct RlOptions {
   std::string out;

@@ -8,6 +8,19 @@
 namespace perceptfoam {
 using json = nlohmann::json;
 
+ActionOutcome takeAction(FluidEnvironment& env, const RlConfig& c, double x0, double x1,
+                         bool saveStateAfter) {
+  ActionOutcome o;
+  o.action = physicalAction(x0, x1, c.bounds);
+  o.move = agentMove(o.action, env.agentY(), c.bounds);
+  o.move.saveStateAfter = saveStateAfter;
+  o.yBefore = env.agentY(), o.tBefore = env.time();
+  o.samples = env.step(o.move);
+  if (o.samples.empty()) throw SolverError("rl: the solver returned no samples for a move");
+  o.reward = moveReward(c.reward, o.samples, o.yBefore, o.tBefore);
+  return o;
+}
+
 void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& choose, EnvState& s,
                  EpisodeRecord& r, std::vector<learning::Transition>& trajectory) {
   r.tStart = env.time();
@@ -21,12 +34,12 @@ void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& 
     t.action = x;
     r.learnerSeconds += learner.seconds();
 
-    const PhysicalAction action = physicalAction(x(0), x(1), c.bounds);
-    AgentMove move = agentMove(action, env.agentY(), c.bounds);
-    move.saveStateAfter = a + 1 == c.actionsPerEpisode;
-    const double y0 = env.agentY(), t0 = env.time();
-    const std::vector<Sample> samples = env.step(move);
-    if (samples.empty()) throw SolverError("rl: the solver returned no samples for a move");
+    const ActionOutcome outcome =
+        takeAction(env, c, x(0), x(1), /*saveStateAfter=*/a + 1 == c.actionsPerEpisode);
+    const PhysicalAction& action = outcome.action;
+    const AgentMove& move = outcome.move;
+    const double y0 = outcome.yBefore, t0 = outcome.tBefore;
+    const std::vector<Sample>& samples = outcome.samples;
     double moveCd = 0, moveCdPressure = 0;
     for (const Sample& sample : samples) {
       s.frames.push(sample.p);
@@ -36,7 +49,7 @@ void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& 
       r.agentCd.push_back(sample.agentCd);
     }
     cdSum += moveCd, cdPressureSum += moveCdPressure, cdCount += long(samples.size());
-    const RewardParts parts = moveReward(c.reward, samples, y0, t0);
+    const RewardParts& parts = outcome.reward;
     t.reward = parts.reward;
     r.rewards.push_back(t.reward);
     r.actions.push_back({{"a_pos", action.aPos},

@@ -52,6 +52,13 @@ struct EnvState {
   FrameWindow frames;
 };
 
+// The developed flow of OUT = options.out: read from OUT/developed/developed.json when it was
+// made before for the same environment, mesh, Re, developTime and window (another set of them is
+// a ConfigError), else made there (the case run developTime units with the agent held at y = 0,
+// ending with a saved state). Waits for another process making it.
+Developed prepareDeveloped(const RlConfig& config, const RlOptions& options,
+                           std::ostream& progress);
+
 // One episode's record, for log.jsonl and trajectory.jsonl.
 struct EpisodeRecord {
   int episode = 0, env = 0;

@@ -57,7 +57,10 @@ add_library(driver_stages STATIC
   stages/validation.cpp
   stages/validation_report.cpp
   stages/pretrain.cpp
+  stages/pretrain_config.cpp
   stages/perceive.cpp
+  stages/perceive_config.cpp
+  stages/perceive_data.cpp
   stages/infer.cpp
   stages/sensitivity.cpp
   stages/rl_config.cpp

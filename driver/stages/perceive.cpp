@@ -1,3 +1,5 @@
+// `driver perceive` (perceive.hpp): the agents (pretrained encoders and the baseline) trained on
+// the same batches, scored on validation and the tests, and the summary of their errors.
 #include "driver/stages/perceive.hpp"
 
 #include <cmath>
@@ -7,9 +9,9 @@
 #include <memory>
 #include <sstream>
 
-#include "driver/core/config_schema.hpp"
 #include "driver/core/file_util.hpp"
 #include "driver/core/manifest.hpp"
+#include "driver/stages/perceive_data.hpp"
 #include "driver/stages/training_data.hpp"
 #include "learning/adam.h"
 #include "learning/losses.h"
@@ -26,286 +28,6 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kEvaluationBatch = 256;
 const char* kHead = "perception";
-
-}  // namespace
-
-const ConfigSchema<PerceiveConfig>& perceiveConfigSchema() {
-  static const ConfigSchema<PerceiveConfig> schema = [] {
-    ConfigSchema<PerceiveConfig> s("config");
-    s.integer(
-        "window", {1, 100000}, "frames per input window w (100 = 10 time units)",
-        [](auto& c) -> auto& { return c.window; });
-    s.integer(
-        "labelLag", {0, 100000},
-        "the target is taken this many frames before the window's last frame (100 = 10 units)",
-        [](auto& c) -> auto& { return c.labelLag; });
-    s.choice(
-        "target", {"obstacle_y", "obstacle_velocity", "obstacle_cl", "agent_cd_forecast"},
-        "what the head estimates at the label frame: the obstacle's y (D, the paper), its "
-        "velocity dy/dt (D per time unit), its lift coefficient (the phase of its shedding), or "
-        "the agent's mean Cd over the time unit after it (a forecast: with labelLag 0, of the "
-        "unit after the window)",
-        [](auto& c) -> auto& { return c.target; });
-    s.boolean(
-        "standardiseLabels",
-        "train on labels standardised with the training labels' mean and std (errors are "
-        "reported in the target's own units either way)",
-        [](auto& c) -> auto& { return c.standardiseLabels; });
-    s.number(
-        "labelUnits", {0, 1e9},
-        "label budget: only the first labelUnits time units of the training set are labelled "
-        "(0 = all of it)",
-        [](auto& c) -> auto& { return c.labelUnits; });
-    s.number(
-        "validationFraction", {0, 0.9},
-        "last fraction (in time) of the labelled span held out to select the reported step "
-        "(0 = none: the minimum test MSE over training, as the paper)",
-        [](auto& c) -> auto& { return c.validationFraction; });
-    s.intList(
-        "head", {1, 4096}, "output sizes of the Linear layers on h, the last must be 1",
-        [](auto& c) -> auto& { return c.head; });
-    s.choice(
-        "headActivation", {"relu", "tanh"}, "activation between head layers",
-        [](auto& c) -> auto& { return c.headActivation; });
-    s.integer(
-        "batchSize", {1, 65536}, "windows per optimiser step (a multiple of chunks)",
-        [](auto& c) -> auto& { return c.batchSize; });
-    s.integer(
-        "chunks", {1, 65536}, "runs of neighbouring windows per batch",
-        [](auto& c) -> auto& { return c.chunks; });
-    s.integer(
-        "steps", {1, 100000000}, "optimiser steps of each agent",
-        [](auto& c) -> auto& { return c.steps; });
-    s.number(
-        "learningRate", {0, 1, true, false},
-        "Adam learning rate (of the head, and of all with "
-        "encoderLearningRate 0)",
-        [](auto& c) -> auto& { return c.learningRate; });
-    s.number(
-        "encoderLearningRate", {0, 1},
-        "Adam learning rate of encoder + GRU when they are trained (0 = learningRate)",
-        [](auto& c) -> auto& { return c.encoderLearningRate; });
-    s.number(
-        "weightDecay", {0, 1}, "Adam L2 weight decay",
-        [](auto& c) -> auto& { return c.weightDecay; });
-    s.number(
-        "gradClip", {0, 1e6}, "global gradient-norm clip (0 = off)",
-        [](auto& c) -> auto& { return c.gradClip; });
-    s.boolean(
-        "trainEncoder", "train encoder + GRU with the head (false: only the head, a linear probe)",
-        [](auto& c) -> auto& { return c.trainEncoder; });
-    s.integer(
-        "evalEvery", {1, 100000000}, "steps between evaluations on all test sets",
-        [](auto& c) -> auto& { return c.evalEvery; });
-    s.integer(
-        "evalStride", {1, 100000},
-        "frames between scored test (and validation) windows (1 = every window)",
-        [](auto& c) -> auto& { return c.evalStride; });
-    s.integer(
-        "trainEvalWindows", {1, 10000000},
-        "evenly spaced training windows scored for the train MSE",
-        [](auto& c) -> auto& { return c.trainEvalWindows; });
-    s.integer(
-        "seeds", {1, 1000}, "seeds per agent (seed, seed + 1, ...)",
-        [](auto& c) -> auto& { return c.seeds; });
-    s.seed(
-        "seed", "first seed: head and baseline initialisation, data order",
-        [](auto& c) -> auto& { return c.seed; });
-    s.integer(
-        "threads", {1, 256}, "threads of the learning module",
-        [](auto& c) -> auto& { return c.threads; });
-    s.check([](const PerceiveConfig& c, const ConfigSource& source) {
-      if (c.head.back() != 1)
-        source.fail("field 'head' = " + json(c.head).dump() + " must end with 1 (the target)");
-      config_value::requireMultiple(source, "batchSize", c.batchSize, "chunks", c.chunks);
-    });
-    return s;
-  }();
-  return schema;
-}
-
-namespace {
-
-// ---- Targets ----
-
-struct Target {
-  std::string name, unit;
-  std::vector<double> ofFrame;  // the target at each frame (NaN where it is not defined)
-};
-
-// The target series of a data set (config `target`); NaN where undefined (the velocity's ends,
-// the forecast's last unit).
-Target targetOf(const Series& s, const std::string& name) {
-  Target t;
-  t.name = name;
-  const size_t n = size_t(s.frames());
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  t.ofFrame.assign(n, nan);
-  if (name == "obstacle_y") {
-    t.unit = "D";
-    t.ofFrame = s.obstacleY;
-  } else if (name == "obstacle_velocity") {
-    t.unit = "D per time unit";
-    for (size_t i = 1; i + 1 < n; ++i)
-      t.ofFrame[i] = (s.obstacleY[i + 1] - s.obstacleY[i - 1]) / (2 * s.sampleInterval);
-  } else if (name == "obstacle_cl") {
-    t.unit = "lift coefficient";
-    t.ofFrame = s.obstacleCl;
-  } else if (name == "agent_cd_forecast") {
-    t.unit = "drag coefficient";
-    const size_t ahead = size_t(std::max(1L, std::lround(1.0 / s.sampleInterval)));
-    for (size_t i = 0; i + ahead < n; ++i) {
-      double sum = 0;
-      for (size_t j = 1; j <= ahead; ++j) sum += s.agentCd[i + j];
-      t.ofFrame[i] = sum / double(ahead);
-    }
-  } else {
-    throw TrainingError("perceive: unknown target '" + name + "'");
-  }
-  return t;
-}
-
-// ---- Windows ----
-
-// Scored windows of one series: starts, labels (1, n) in the target's units, label times.
-struct Labelled {
-  const Series* series = nullptr;
-  std::vector<int> starts;
-  Mat<float> labels;
-  std::vector<double> times;
-};
-
-int labelFrame(int start, const PerceiveConfig& c) { return start + c.window - 1 - c.labelLag; }
-
-// Window starts s in [first, last] whose label frame lies in [minLabelFrame, frames) with a
-// defined target.
-std::vector<int> windowsWithLabels(const Target& target, int first, int last, int stride,
-                                   const PerceiveConfig& c, int minLabelFrame = 0) {
-  std::vector<int> starts;
-  // From the first start whose label frame is not before minLabelFrame, every stride-th.
-  for (int s = std::max({first, 0, minLabelFrame - (c.window - 1 - c.labelLag)}); s <= last;
-       s += stride) {
-    const int f = labelFrame(s, c);
-    if (f >= minLabelFrame && f < int(target.ofFrame.size()) &&
-        std::isfinite(target.ofFrame[size_t(f)]))
-      starts.push_back(s);
-  }
-  return starts;
-}
-
-Labelled labelled(const Series& s, const Target& target, std::vector<int> starts,
-                  const PerceiveConfig& c) {
-  Labelled l;
-  l.series = &s;
-  l.starts = std::move(starts);
-  l.labels.resize(1, Eigen::Index(l.starts.size()));
-  for (size_t i = 0; i < l.starts.size(); ++i) {
-    const int frame = labelFrame(l.starts[i], c);
-    l.labels(0, Eigen::Index(i)) = float(target.ofFrame[size_t(frame)]);
-    l.times.push_back(s.time[size_t(frame)]);
-  }
-  return l;
-}
-
-// Everything the agents train and are scored on.
-struct PerceiveData {
-  Series train;
-  std::vector<Series> tests;
-  Target trainTarget;
-  int labelledFrames = 0, validationFrames = 0;
-  int firstStart = 0, lastStart = 0;  // the training windows
-  Labelled trainEval, validation;
-  std::vector<Labelled> testData;
-  double labelMean = 0, labelStd = 1;  // the head's labels are (label - mean) / std
-};
-
-PerceiveData loadPerceiveData(const PerceiveConfig& c, const PerceiveOptions& options) {
-  const int w = c.window;
-  PerceiveData d;
-  const auto checkSet = [&](const Series& s) {
-    const int needed = std::max(w, c.labelLag + 1);
-    if (s.frames() < needed)
-      throw TrainingError(
-          s.path + ": has " + std::to_string(s.frames()) + " samples; a window of " +
-          std::to_string(w) + " frames with its label " + std::to_string(c.labelLag) +
-          " frames before the window's end needs at least " + std::to_string(needed));
-    const std::vector<double>& column = c.target == "obstacle_cl"         ? s.obstacleCl
-                                        : c.target == "agent_cd_forecast" ? s.agentCd
-                                                                          : s.obstacleY;
-    const char* columnName = c.target == "obstacle_cl"         ? "obstacle_cl"
-                             : c.target == "agent_cd_forecast" ? "agent_cd"
-                                                               : "obstacle_y";
-    for (double y : column)
-      if (!std::isfinite(y))
-        throw TrainingError(s.path + ": " + columnName +
-                            " has non-finite values (no obstacle in this data set?)");
-  };
-  d.train = loadSeries(options.train, 0);  // the networks take its tap count
-  checkSet(d.train);
-  for (const std::string& path : options.tests) {
-    d.tests.push_back(loadSeries(path, int(d.train.p.rows())));
-    checkSet(d.tests.back());
-    if (std::abs(d.tests.back().sampleInterval - d.train.sampleInterval) >
-        1e-6 * d.train.sampleInterval)
-      throw TrainingError(
-          path + ": sample interval " + formatNumber(d.tests.back().sampleInterval) +
-          " differs from the training set's " + formatNumber(d.train.sampleInterval));
-  }
-
-  // The label budget and its validation slice, in time: [0, split) trains, [split, labelled)
-  // selects; no window of one holds a frame or a label of the other.
-  d.labelledFrames = d.train.frames();
-  if (c.labelUnits > 0) {
-    d.labelledFrames = int(std::llround(c.labelUnits / d.train.sampleInterval));
-    if (d.labelledFrames > d.train.frames())
-      throw TrainingError(options.configPath +
-                          ": field 'labelUnits' = " + formatNumber(c.labelUnits) + " exceeds the " +
-                          formatNumber(d.train.sampleInterval * d.train.frames()) +
-                          " time units of " + d.train.path);
-  }
-  d.validationFrames = int(std::llround(c.validationFraction * d.labelledFrames));
-  const int split = d.labelledFrames - d.validationFrames;
-  d.trainTarget = targetOf(d.train, c.target);
-  const std::vector<int> trainStarts = windowsWithLabels(d.trainTarget, 0, split - w, 1, c);
-  if (trainStarts.empty())
-    throw TrainingError(d.train.path + ": no training window of " + std::to_string(w) +
-                        " frames with a label fits in its first " + std::to_string(split) +
-                        " labelled frames (labelUnits " + formatNumber(c.labelUnits) +
-                        ", validationFraction " + formatNumber(c.validationFraction) + ")");
-  d.firstStart = trainStarts.front(), d.lastStart = trainStarts.back();
-  if (int(trainStarts.size()) != d.lastStart - d.firstStart + 1)
-    throw TrainingError(d.train.path + ": the target " + c.target +
-                        " is undefined inside the labelled span");
-  d.trainEval = labelled(d.train, d.trainTarget,
-                         evenlySpaced(d.firstStart, d.lastStart, c.trainEvalWindows), c);
-  if (d.validationFrames > 0) {
-    d.validation = labelled(
-        d.train, d.trainTarget,
-        windowsWithLabels(d.trainTarget, split, d.labelledFrames - w, c.evalStride, c, split), c);
-    if (d.validation.starts.empty())
-      throw TrainingError(d.train.path + ": the validation slice (" +
-                          std::to_string(d.validationFrames) + " frames) holds no window of " +
-                          std::to_string(w) + " frames with its label (raise validationFraction)");
-  }
-  for (const Series& s : d.tests) {
-    const Target t = targetOf(s, c.target);
-    d.testData.push_back(
-        labelled(s, t, windowsWithLabels(t, 0, s.frames() - w, c.evalStride, c), c));
-    if (d.testData.back().starts.empty())
-      throw TrainingError(s.path + ": no window with a defined " + c.target + " label");
-  }
-  if (c.standardiseLabels) {
-    std::vector<double> labels;
-    for (int st = d.firstStart; st <= d.lastStart; ++st)
-      labels.push_back(d.trainTarget.ofFrame[size_t(labelFrame(st, c))]);
-    d.labelMean = meanOf(labels);
-    d.labelStd = spreadOf(labels);
-    if (!(d.labelStd > 0)) d.labelStd = 1;
-  }
-  return d;
-}
-
-// ---- Agents ----
 
 struct Agent {
   std::string name;
@@ -471,41 +193,9 @@ json dataManifest(const PerceiveData& d, const PerceiveConfig& c) {
   return m;
 }
 
-}  // namespace
-
-std::vector<PretrainedAgent> parsePretrainedAgents(const std::vector<std::string>& values) {
-  std::vector<PretrainedAgent> agents;
-  for (const std::string& v : values) {
-    const size_t eq = v.find('=');
-    PretrainedAgent a{eq == std::string::npos ? "pretrained" : v.substr(0, eq),
-                      eq == std::string::npos ? v : v.substr(eq + 1)};
-    if (a.name.empty() || a.weights.empty())
-      throw TrainingError("perceive: --pretrained '" + v + "' must be FILE or NAME=FILE");
-    if (a.name == "baseline")
-      throw TrainingError("perceive: --pretrained '" + v +
-                          "': 'baseline' is the name of the randomly initialised agent");
-    for (const PretrainedAgent& other : agents)
-      if (other.name == a.name)
-        throw TrainingError("perceive: two --pretrained agents are named '" + a.name +
-                            "' (use NAME=FILE)");
-    agents.push_back(a);
-  }
-  return agents;
-}
-
-json PerceiveConfig::toJson() const { return perceiveConfigSchema().toJson(*this); }
-
-PerceiveConfig parsePerceiveConfig(const json& j, const std::string& source) {
-  return perceiveConfigSchema().parse(j, source);
-}
-
-PerceiveConfig loadPerceiveConfig(const std::string& path) {
-  return perceiveConfigSchema().load(path);
-}
-
-PerceiveResult runPerceive(const PerceiveOptions& options) {
-  std::ostream& progress = options.progress ? *options.progress : std::cerr;
-  const Stopwatch wall;
+// The configuration of this invocation: the file's (or the defaults), --seeds over it; the
+// learning module's threads set before anything is computed.
+PerceiveConfig resolveConfig(const PerceiveOptions& options) {
   if (options.out.empty()) throw TrainingError("perceive: --out RUN is required");
   if (options.tests.empty())
     throw TrainingError("perceive: at least one --test data set is required");
@@ -517,177 +207,231 @@ PerceiveResult runPerceive(const PerceiveOptions& options) {
   for (const PretrainedAgent& p : options.pretrained)
     if (!fs::exists(p.weights))
       throw TrainingError(p.weights + ": pretrained weights file not found");
-  const PerceiveData d = loadPerceiveData(config, options);
-  const int w = config.window;
+  return config;
+}
 
-  // ---- Output folder and manifest ----
-  fs::create_directories(options.out);
-  const auto file = [&](const std::string& name) {
-    return (fs::path(options.out) / name).string();
-  };
-  const std::string logPath = file("log.jsonl");
-  fs::remove(logPath);
-  json manifest = makeManifest(config.toJson(), config.seed, options.commandLine);
-  manifest["stage"] = "perceive";
-  manifest["pretrained"] = json::object();
-  for (const PretrainedAgent& p : options.pretrained) manifest["pretrained"][p.name] = p.weights;
-  manifest.update(dataManifest(d, config));
-  writeJsonAtomically(file("manifest.json"), manifest);
-  std::vector<std::string> agentNames;
-  for (const PretrainedAgent& p : options.pretrained) agentNames.push_back(p.name);
-  agentNames.push_back("baseline");
+// One invocation: every seed's agents trained on the same batches (log.jsonl, their weights),
+// then summary.json, predictions.json and the figures.
+class PerceiveRun {
+ public:
+  explicit PerceiveRun(const PerceiveOptions& options)
+      : o_(options),
+        progress_(options.progress ? *options.progress : std::cerr),
+        config_(resolveConfig(options)),
+        d_(loadPerceiveData(config_, options)),
+        logPath_(file("log.jsonl")) {
+    for (const PretrainedAgent& p : o_.pretrained) agentNames_.push_back(p.name);
+    agentNames_.push_back("baseline");
+    writeManifest();
+    startOutputs();
+  }
 
-  progress << "perceive: " << d.train.path << ": target " << config.target << ", "
-           << (d.lastStart - d.firstStart + 1) << " training windows in the first "
-           << d.labelledFrames << " frames (" << d.validation.starts.size()
-           << " validation windows in the last " << d.validationFrames << "); " << d.testData.size()
-           << " test sets (" << d.testData[0].starts.size() << " windows in " << d.tests[0].name
-           << "); " << config.seeds << " seeds x " << agentNames.size() << " agents x "
-           << config.steps << " steps, window " << w << ", label lag " << config.labelLag << "\n";
+  PerceiveResult run() {
+    progress_ << "perceive: " << d_.train.path << ": target " << config_.target << ", "
+              << (d_.lastStart - d_.firstStart + 1) << " training windows in the first "
+              << d_.labelledFrames << " frames (" << d_.validation.starts.size()
+              << " validation windows in the last " << d_.validationFrames << "); "
+              << d_.testData.size() << " test sets (" << d_.testData[0].starts.size()
+              << " windows in " << d_.tests[0].name << "); " << config_.seeds << " seeds x "
+              << agentNames_.size() << " agents x " << config_.steps << " steps, window "
+              << config_.window << ", label lag " << config_.labelLag << "\n";
+    for (int k = 0; k < config_.seeds; ++k) trainSeed(k);
+    const std::string text = summarise();
+    finish(text);
+    return result_;
+  }
 
-  PerceiveResult result;
-  json summary = {
-      {"agents", json::object()}, {"tests", json::array()}, {"target", manifest["target"]}};
-  for (const Series& s : d.tests) summary["tests"].push_back(s.name);
-  json predictions = {
-      {"tests", json::object()}, {"agents", json::object()}, {"target", manifest["target"]}};
-  for (size_t t = 0; t < d.tests.size(); ++t) {
-    predictions["tests"][d.tests[t].name] = {{"time", d.tests[t].time},
-                                             {"obstacle_y", d.tests[t].obstacleY},
-                                             {"label_time", d.testData[t].times}};
-    if (config.target != "obstacle_y") {
-      std::vector<double> labels(size_t(d.testData[t].labels.cols()));
-      for (size_t i = 0; i < labels.size(); ++i)
-        labels[i] = d.testData[t].labels(0, Eigen::Index(i));
-      predictions["tests"][d.tests[t].name]["label"] = labels;
+ private:
+  std::string file(const std::string& name) const { return (fs::path(o_.out) / name).string(); }
+
+  void writeManifest() {
+    fs::create_directories(o_.out);
+    fs::remove(logPath_);
+    manifest_ = makeManifest(config_.toJson(), config_.seed, o_.commandLine);
+    manifest_["stage"] = "perceive";
+    manifest_["pretrained"] = json::object();
+    for (const PretrainedAgent& p : o_.pretrained) manifest_["pretrained"][p.name] = p.weights;
+    manifest_.update(dataManifest(d_, config_));
+    writeJsonAtomically(file("manifest.json"), manifest_);
+  }
+
+  // summary.json's and predictions.json's parts known before training: the tests, their labels.
+  void startOutputs() {
+    summary_ = {
+        {"agents", json::object()}, {"tests", json::array()}, {"target", manifest_["target"]}};
+    for (const Series& s : d_.tests) summary_["tests"].push_back(s.name);
+    predictions_ = {
+        {"tests", json::object()}, {"agents", json::object()}, {"target", manifest_["target"]}};
+    for (size_t t = 0; t < d_.tests.size(); ++t) {
+      predictions_["tests"][d_.tests[t].name] = {{"time", d_.tests[t].time},
+                                                 {"obstacle_y", d_.tests[t].obstacleY},
+                                                 {"label_time", d_.testData[t].times}};
+      if (config_.target != "obstacle_y") {
+        std::vector<double> labels(size_t(d_.testData[t].labels.cols()));
+        for (size_t i = 0; i < labels.size(); ++i)
+          labels[i] = d_.testData[t].labels(0, Eigen::Index(i));
+        predictions_["tests"][d_.tests[t].name]["label"] = labels;
+      }
     }
   }
 
-  // ---- Training: every agent on the same batches ----
-  const long long totalSteps = (long long)config.seeds * config.steps;
-  const Stopwatch loopClock;
-  double evalSeconds = 0;
-  for (int k = 0; k < config.seeds; ++k) {
-    const std::uint64_t seed = config.seed + std::uint64_t(k);
-    std::vector<Agent> agents = makeAgents(config, options, d, seed);
+  // The labels of a batch, standardised when the config says so.
+  Mat<float> batchLabels(const std::vector<int>& starts) const {
+    Mat<float> labels(1, Eigen::Index(starts.size()));
+    for (size_t b = 0; b < starts.size(); ++b) {
+      const double label = d_.trainTarget.ofFrame[size_t(labelFrame(starts[b], config_))];
+      labels(0, Eigen::Index(b)) =
+          config_.standardiseLabels ? float((label - d_.labelMean) / d_.labelStd) : float(label);
+    }
+    return labels;
+  }
+
+  // Seed config.seed + k: its agents from their start, every one on the same batches.
+  void trainSeed(int k) {
+    const std::uint64_t seed = config_.seed + std::uint64_t(k);
+    std::vector<Agent> agents = makeAgents(config_, o_, d_, seed);
     learning::Rng rng(seed ^ 0xD1B54A32D192ED03ULL);
-    BatchSchedule schedule(d.firstStart, d.lastStart, config.batchSize / config.chunks,
-                           config.chunks);
+    BatchSchedule schedule(d_.firstStart, d_.lastStart, config_.batchSize / config_.chunks,
+                           config_.chunks);
     const auto evaluateAll = [&](int step) {
       const Stopwatch evalClock;
       for (Agent& a : agents)
-        appendJsonLine(logPath, evaluateAgent(a, d, config, step, seed, schedule.epoch()));
-      evalSeconds += evalClock.seconds();
+        appendJsonLine(logPath_, evaluateAgent(a, d_, config_, step, seed, schedule.epoch()));
+      evalSeconds_ += evalClock.seconds();
     };
     evaluateAll(0);
-    for (int step = 1; step <= config.steps; ++step) {
+    for (int step = 1; step <= config_.steps; ++step) {
       const std::vector<int> starts = schedule.next(rng);
-      const auto batch = learning::make_window_batch(d.train.p, starts, w);
-      Mat<float> labels(1, Eigen::Index(starts.size()));
-      for (size_t b = 0; b < starts.size(); ++b) {
-        const double label = d.trainTarget.ofFrame[size_t(labelFrame(starts[b], config))];
-        labels(0, Eigen::Index(b)) =
-            config.standardiseLabels ? float((label - d.labelMean) / d.labelStd) : float(label);
-      }
-      for (Agent& a : agents) a.lossSum += trainStep(a, batch, labels, config, step), ++a.lossN;
-      if (step % config.evalEvery == 0 || step == config.steps) {
+      const auto batch = learning::make_window_batch(d_.train.p, starts, config_.window);
+      const Mat<float> labels = batchLabels(starts);
+      for (Agent& a : agents) a.lossSum += trainStep(a, batch, labels, config_, step), ++a.lossN;
+      if (step % config_.evalEvery == 0 || step == config_.steps) {
         evaluateAll(step);
-        const double elapsed = loopClock.seconds();
-        const long long done = (long long)k * config.steps + step;
-        const double rate = double(done) / std::max(elapsed, 1e-9);
-        std::ostringstream text;
-        text.precision(4);
-        text << "perceive: seed " << seed << " step " << step << "/" << config.steps << " epoch "
-             << schedule.epoch();
-        for (const Agent& a : agents)
-          text << " | " << a.name << " train " << a.lastTrainMse << " test " << a.lastTestMse
-               << " (selected " << a.selectedTest << ")";
-        text << " | " << rate << " steps/s, ETA "
-             << formatDuration(double(totalSteps - done) / rate) << "\n";
-        progress << text.str() << std::flush;
+        showProgress(agents, seed, step, (long long)k * config_.steps + step, schedule.epoch());
       }
     }
-    for (Agent& a : agents) {
-      learning::save_weights(file(a.name + "_seed" + std::to_string(seed) + ".json"), *a.net);
-      PerceiveAgentResult& r = result.agents[a.name];
-      r.minTestMse.push_back(a.minTest);
-      r.minStep.push_back(a.minStep);
-      r.selectedTestMse.push_back(a.selectedTest);
-      r.selectedStep.push_back(a.selectedStep);
-      r.finalTrainMse.push_back(a.lastTrainMse);
-      json seedLine = {{"seed", seed},
-                       {"minTestMse", a.minTest},
-                       {"minTestRmse", a.minTestRmse},
-                       {"minStep", a.minStep},
-                       {"selectedTestMse", a.selectedTest},
-                       {"selectedStep", a.selectedStep},
-                       {"trainMseAtMin", a.trainMseAtMin},
-                       {"finalTrainMse", a.lastTrainMse},
-                       {"finalTestMse", a.lastTestMse}};
-      if (!d.validation.starts.empty()) seedLine["selectedValidationMse"] = a.selectedValidation;
-      summary["agents"][a.name]["seeds"].push_back(seedLine);
-      predictions["agents"][a.name].push_back(a.selectedPredictions);
-    }
+    for (Agent& a : agents) keepSeed(a, seed);
   }
 
-  // ---- Summary ----
-  std::ostringstream text;
-  text.precision(4);
-  text << "perceive: mean test MSE (" << d.trainTarget.unit << "^2) over " << d.testData.size()
-       << " test sets, " << config.seeds << " seeds, at the step selected "
-       << (d.validation.starts.empty() ? "on the test sets (their minimum, as the paper)"
-                                       : "on validation (the minimum over training beside it)")
-       << "\n";
-  for (auto& [name, r] : result.agents) {
-    r.mean = meanOf(r.minTestMse);
-    r.spread = spreadOf(r.minTestMse);
-    json& s = summary["agents"][name];
-    s["minTestMseMean"] = r.mean;
-    s["minTestMseSpread"] = r.spread;
-    s["minTestRmseOfMean"] = std::sqrt(r.mean);
-    s["selectedTestMseMean"] = meanOf(r.selectedTestMse);
-    s["selectedTestMseSpread"] = spreadOf(r.selectedTestMse);
-    s["finalTrainMseMean"] = meanOf(r.finalTrainMse);
-    text << "  " << name << ": selected " << meanOf(r.selectedTestMse) << " +- "
-         << spreadOf(r.selectedTestMse) << ", minimum " << r.mean << " +- " << r.spread << " (RMSE "
-         << std::sqrt(r.mean) << "; seeds:";
-    for (double x : r.minTestMse) text << " " << x;
-    text << "), final train MSE " << meanOf(r.finalTrainMse) << "\n";
+  void showProgress(const std::vector<Agent>& agents, std::uint64_t seed, int step, long long done,
+                    int epoch) {
+    const long long totalSteps = (long long)config_.seeds * config_.steps;
+    const double rate = double(done) / std::max(loopClock_.seconds(), 1e-9);
+    std::ostringstream text;
+    text.precision(4);
+    text << "perceive: seed " << seed << " step " << step << "/" << config_.steps << " epoch "
+         << epoch;
+    for (const Agent& a : agents)
+      text << " | " << a.name << " train " << a.lastTrainMse << " test " << a.lastTestMse
+           << " (selected " << a.selectedTest << ")";
+    text << " | " << rate << " steps/s, ETA " << formatDuration(double(totalSteps - done) / rate)
+         << "\n";
+    progress_ << text.str() << std::flush;
   }
-  const PerceiveAgentResult& b = result.agents["baseline"];
-  for (const PretrainedAgent& p : options.pretrained) {
-    const PerceiveAgentResult& a = result.agents[p.name];
-    summary["ratios"][p.name] = {{"selected", ratios(b.selectedTestMse, a.selectedTestMse)},
-                                 {"minimum", ratios(b.minTestMse, a.minTestMse)}};
-    text << "  ratio baseline / " << p.name << ": selected "
-         << summary["ratios"][p.name]["selected"]["ofMeans"].get<double>() << ", minimum "
-         << summary["ratios"][p.name]["minimum"]["ofMeans"].get<double>()
-         << " (of the means; paper: 0.0696 / 0.0432 = 1.61)\n";
+
+  // An agent's weights and its seed's numbers in the result, the summary and the predictions.
+  void keepSeed(const Agent& a, std::uint64_t seed) {
+    learning::save_weights(file(a.name + "_seed" + std::to_string(seed) + ".json"), *a.net);
+    PerceiveAgentResult& r = result_.agents[a.name];
+    r.minTestMse.push_back(a.minTest);
+    r.minStep.push_back(a.minStep);
+    r.selectedTestMse.push_back(a.selectedTest);
+    r.selectedStep.push_back(a.selectedStep);
+    r.finalTrainMse.push_back(a.lastTrainMse);
+    json seedLine = {{"seed", seed},
+                     {"minTestMse", a.minTest},
+                     {"minTestRmse", a.minTestRmse},
+                     {"minStep", a.minStep},
+                     {"selectedTestMse", a.selectedTest},
+                     {"selectedStep", a.selectedStep},
+                     {"trainMseAtMin", a.trainMseAtMin},
+                     {"finalTrainMse", a.lastTrainMse},
+                     {"finalTestMse", a.lastTestMse}};
+    if (!d_.validation.starts.empty()) seedLine["selectedValidationMse"] = a.selectedValidation;
+    summary_["agents"][a.name]["seeds"].push_back(seedLine);
+    predictions_["agents"][a.name].push_back(a.selectedPredictions);
   }
-  if (!options.pretrained.empty()) {  // the first pretrained agent's, as before several existed
-    const json& first = summary["ratios"][options.pretrained.front().name]["minimum"];
-    result.ratio = first["ofMeans"].get<double>();
-    summary["ratioOfMeans"] = result.ratio;
-    summary["ratioPerSeed"] = first["perSeed"];
-    summary["ratioMean"] = first["mean"];
-    summary["ratioSpread"] = first["spread"];
+
+  // The summary over seeds (means, spreads, ratios baseline / agent); returns its text.
+  std::string summarise() {
+    std::ostringstream text;
+    text.precision(4);
+    text << "perceive: mean test MSE (" << d_.trainTarget.unit << "^2) over " << d_.testData.size()
+         << " test sets, " << config_.seeds << " seeds, at the step selected "
+         << (d_.validation.starts.empty() ? "on the test sets (their minimum, as the paper)"
+                                          : "on validation (the minimum over training beside it)")
+         << "\n";
+    for (auto& [name, r] : result_.agents) {
+      r.mean = meanOf(r.minTestMse);
+      r.spread = spreadOf(r.minTestMse);
+      json& s = summary_["agents"][name];
+      s["minTestMseMean"] = r.mean;
+      s["minTestMseSpread"] = r.spread;
+      s["minTestRmseOfMean"] = std::sqrt(r.mean);
+      s["selectedTestMseMean"] = meanOf(r.selectedTestMse);
+      s["selectedTestMseSpread"] = spreadOf(r.selectedTestMse);
+      s["finalTrainMseMean"] = meanOf(r.finalTrainMse);
+      text << "  " << name << ": selected " << meanOf(r.selectedTestMse) << " +- "
+           << spreadOf(r.selectedTestMse) << ", minimum " << r.mean << " +- " << r.spread
+           << " (RMSE " << std::sqrt(r.mean) << "; seeds:";
+      for (double x : r.minTestMse) text << " " << x;
+      text << "), final train MSE " << meanOf(r.finalTrainMse) << "\n";
+    }
+    const PerceiveAgentResult& b = result_.agents["baseline"];
+    for (const PretrainedAgent& p : o_.pretrained) {
+      const PerceiveAgentResult& a = result_.agents[p.name];
+      summary_["ratios"][p.name] = {{"selected", ratios(b.selectedTestMse, a.selectedTestMse)},
+                                    {"minimum", ratios(b.minTestMse, a.minTestMse)}};
+      text << "  ratio baseline / " << p.name << ": selected "
+           << summary_["ratios"][p.name]["selected"]["ofMeans"].get<double>() << ", minimum "
+           << summary_["ratios"][p.name]["minimum"]["ofMeans"].get<double>()
+           << " (of the means; paper: 0.0696 / 0.0432 = 1.61)\n";
+    }
+    if (!o_.pretrained.empty()) {  // the first pretrained agent's, as before several existed
+      const json& first = summary_["ratios"][o_.pretrained.front().name]["minimum"];
+      result_.ratio = first["ofMeans"].get<double>();
+      summary_["ratioOfMeans"] = result_.ratio;
+      summary_["ratioPerSeed"] = first["perSeed"];
+      summary_["ratioMean"] = first["mean"];
+      summary_["ratioSpread"] = first["spread"];
+    }
+    return text.str();
   }
-  result.wallSeconds = wall.seconds();
-  summary["wallSeconds"] = result.wallSeconds;
-  summary["evaluationSeconds"] = evalSeconds;
-  summary["trainingSeconds"] = loopClock.seconds() - evalSeconds;
-  summary["stepsPerSecond"] = double(totalSteps) / std::max(loopClock.seconds(), 1e-9);
-  summary["agentsPerStep"] = agentNames.size();
-  writeJsonAtomically(file("summary.json"), summary);
-  writeFileAtomically(file("predictions.json"), predictions.dump());
-  std::cout << text.str() << std::flush;
-  if (options.plot) {
-    const std::string problem = runPlotScript("plot_perceive.py", {options.out});
-    if (!problem.empty()) progress << "perceive: warning: no PNG figures (" << problem << ")\n";
+
+  void finish(const std::string& text) {
+    const long long totalSteps = (long long)config_.seeds * config_.steps;
+    result_.wallSeconds = wall_.seconds();
+    summary_["wallSeconds"] = result_.wallSeconds;
+    summary_["evaluationSeconds"] = evalSeconds_;
+    summary_["trainingSeconds"] = loopClock_.seconds() - evalSeconds_;
+    summary_["stepsPerSecond"] = double(totalSteps) / std::max(loopClock_.seconds(), 1e-9);
+    summary_["agentsPerStep"] = agentNames_.size();
+    writeJsonAtomically(file("summary.json"), summary_);
+    writeFileAtomically(file("predictions.json"), predictions_.dump());
+    std::cout << text << std::flush;
+    if (o_.plot) {
+      const std::string problem = runPlotScript("plot_perceive.py", {o_.out});
+      if (!problem.empty()) progress_ << "perceive: warning: no PNG figures (" << problem << ")\n";
+    }
+    progress_ << "perceive: wrote " << o_.out << " in " << formatDuration(result_.wallSeconds)
+              << "\n";
   }
-  progress << "perceive: wrote " << options.out << " in " << formatDuration(result.wallSeconds)
-           << "\n";
-  return result;
-}
+
+  const PerceiveOptions& o_;
+  std::ostream& progress_;
+  const Stopwatch wall_;
+  const PerceiveConfig config_;
+  const PerceiveData d_;
+  const std::string logPath_;
+  std::vector<std::string> agentNames_;  // the pretrained agents', then "baseline"
+  json manifest_, summary_, predictions_;
+  PerceiveResult result_;
+  Stopwatch loopClock_;  // from the end of the set-up: the training and its evaluations
+  double evalSeconds_ = 0;
+};
+
+}  // namespace
+
+PerceiveResult runPerceive(const PerceiveOptions& options) { return PerceiveRun(options).run(); }
 
 }  // namespace perceptfoam

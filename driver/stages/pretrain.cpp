@@ -31,87 +31,6 @@ const char* kCheckpointFormat = "perceptfoam pretrain checkpoint v1";
 
 }  // namespace
 
-const ConfigSchema<PretrainConfig>& pretrainConfigSchema() {
-  static const ConfigSchema<PretrainConfig> schema = [] {
-    ConfigSchema<PretrainConfig> s("config");
-    s.integer(
-        "window", {1, 100000}, "frames per window w (100 = 10 time units at 10 Hz)",
-        [](auto& c) -> auto& { return c.window; });
-    s.integer(
-        "horizon", {1, 10000},
-        "frames h between the targets: z_{t+h}, z_{t+2h} are predicted from h_t (paper: 1, the "
-        "next two samples; larger h makes the prediction harder)",
-        [](auto& c) -> auto& { return c.horizon; });
-    s.integer(
-        "batchSize", {1, 65536}, "windows per optimiser step (a multiple of chunks)",
-        [](auto& c) -> auto& { return c.batchSize; });
-    s.integer(
-        "chunks", {1, 65536},
-        "runs of neighbouring windows per batch (frames shared inside a run; more runs = less "
-        "correlated batches)",
-        [](auto& c) -> auto& { return c.chunks; });
-    s.integer(
-        "steps", {1, 100000000}, "optimiser steps", [](auto& c) -> auto& { return c.steps; });
-    s.number(
-        "learningRate", {0, 1, true, false}, "Adam learning rate (peak, with a schedule)",
-        [](auto& c) -> auto& { return c.learningRate; });
-    s.choice(
-        "lrSchedule", {"constant", "cosine"}, "constant, or cosine decay to 0 at the last step",
-        [](auto& c) -> auto& { return c.lrSchedule; });
-    s.integer(
-        "warmupSteps", {0, 100000000}, "linear warm-up steps (< steps)",
-        [](auto& c) -> auto& { return c.warmupSteps; });
-    s.number(
-        "weightDecay", {0, 1}, "Adam L2 weight decay",
-        [](auto& c) -> auto& { return c.weightDecay; });
-    s.number(
-        "gradClip", {0, 1e6}, "global gradient-norm clip (0 = off)",
-        [](auto& c) -> auto& { return c.gradClip; });
-    s.choice(
-        "target", {"stop_gradient", "ema", "full_gradient"},
-        "targets z_{t+1}, z_{t+2}: stop-gradient (SimSiam), EMA encoder (BYOL/SPR), or full "
-        "gradient",
-        [](auto& c) -> auto& { return c.target; });
-    s.number(
-        "emaDecay", {0, 1, false, true}, "EMA target: decay per step",
-        [](auto& c) -> auto& { return c.emaDecay; });
-    s.number(
-        "validationFraction", {0, 0.9},
-        "last fraction of the series (in time) held out for validation (0 = none)",
-        [](auto& c) -> auto& { return c.validationFraction; });
-    s.integer(
-        "validationWindows", {1, 10000000},
-        "at most this many evenly spaced validation windows are scored",
-        [](auto& c) -> auto& { return c.validationWindows; });
-    s.integer(
-        "logEvery", {1, 100000000}, "steps per loss.jsonl line (and validation)",
-        [](auto& c) -> auto& { return c.logEvery; });
-    s.integer(
-        "checkpointEvery", {1, 100000000}, "steps per checkpoint (a multiple of logEvery)",
-        [](auto& c) -> auto& { return c.checkpointEvery; });
-    s.seed(
-        "seed", "initialisation and data order", [](auto& c) -> auto& { return c.seed; });
-    s.boolean(
-        "perTapStandardisation",
-        "standardise each tap on its own (default: one mean/std over all taps, keeps the shape "
-        "round the cylinder)",
-        [](auto& c) -> auto& { return c.perTapStandardisation; });
-    s.integer(
-        "threads", {1, 256}, "threads of the learning module (results do not depend on it)",
-        [](auto& c) -> auto& { return c.threads; });
-    s.check([](const PretrainConfig& c, const ConfigSource& source) {
-      config_value::requireMultiple(source, "batchSize", c.batchSize, "chunks", c.chunks);
-      config_value::requireMultiple(source, "checkpointEvery", c.checkpointEvery, "logEvery",
-                                    c.logEvery);
-      if (c.warmupSteps >= c.steps && c.warmupSteps > 0)
-        source.fail("field 'warmupSteps' = " + std::to_string(c.warmupSteps) +
-                    " must be less than 'steps' = " + std::to_string(c.steps));
-    });
-    return s;
-  }();
-  return schema;
-}
-
 namespace {
 
 double learningRateAt(const PretrainConfig& c, int step) {  // step: 0-based index of the update
@@ -224,127 +143,178 @@ PretrainSplit splitInTime(const std::string& path, const PretrainConfig& config)
 
 }  // namespace
 
-json PretrainConfig::toJson() const { return pretrainConfigSchema().toJson(*this); }
+namespace {
 
-PretrainConfig parsePretrainConfig(const json& j, const std::string& source) {
-  return pretrainConfigSchema().parse(j, source);
-}
-
-PretrainConfig loadPretrainConfig(const std::string& path) {
-  return pretrainConfigSchema().load(path);
-}
-
-PretrainResult runPretrain(const PretrainOptions& options) {
-  std::ostream& progress = options.progress ? *options.progress : std::cerr;
-  const Stopwatch wall;
-  if (options.out.empty()) throw TrainingError("pretrain: --out RUN is required");
-  fs::create_directories(options.out);
-  const RunFolder run(options.out, "pretrain", kCheckpointFormat);
-  const auto file = [&](const char* name) { return run.file(name); };
-  const std::string lossPath = file("loss.jsonl");
-
-  json checkpoint;
-  std::string checkpointUsed;
-  const PretrainConfig config = resolveConfig(options, run, progress, checkpoint, checkpointUsed);
-  learning::set_num_threads(config.threads);
-
-  // ---- Data and the split in time ----
-  const PretrainSplit split = splitInTime(options.data, config);
-  const Series& series = split.series;
-  const int frames = series.frames();
-  const int trainFrames = split.trainFrames, validationFrames = split.validationFrames;
-  const Mat<float>& train = split.train;
-  const Mat<float>& validation = split.validation;
-  const std::vector<int>& validationStarts = split.validationStarts;
-  const int span = split.span;
-
-  // ---- Model, optimiser, data order ----
-  const learning::TargetMode mode = learning::target_mode_from_string(config.target);
+// The net whose encoder standardises the training split's frames: its architecture from the data
+// (the tap count), the pretraining heads predicting z (50 long for 200 taps).
+learning::PerceptionNet<float> makeNet(const PretrainSplit& split, const PretrainConfig& config) {
   learning::PerceptionConfig architecture;
-  architecture.taps = int(series.p.rows());
-  // The pretraining heads predict z, whose length follows from the tap count (50 for 200 taps).
+  architecture.taps = int(split.series.p.rows());
   for (learning::HeadSpec& head : architecture.heads)
     head.sizes.back() = architecture.latent_size();
   learning::PerceptionNet<float> net(architecture, config.seed);
   net.encoder.standardisation =
-      learning::Standardisation<float>::fit(train, config.perTapStandardisation);
-  learning::SpatialEncoder<float> emaTarget = net.encoder;
-  learning::Adam<float> adam({{net.parameters(), config.learningRate, config.weightDecay}});
-  learning::Rng rng(config.seed ^ 0xD1B54A32D192ED03ULL);  // data order; init uses `seed` itself
-  BatchSchedule schedule(0, trainFrames - span, config.batchSize / config.chunks, config.chunks);
-  const std::uint64_t dataHash = fingerprint(series);
-  int step = 0;
+      learning::Standardisation<float>::fit(split.train, config.perTapStandardisation);
+  return net;
+}
 
-  if (options.resume) {
-    const json& data = checkpoint.at("data");
-    if (data.at("samples").get<int>() != frames ||
-        data.at("fingerprint").get<std::uint64_t>() != dataHash)
-      throw TrainingError(options.data + ": not the data set the checkpoint was trained on (" +
-                          checkpointUsed + " was made from " + data.at("path").get<std::string>() +
-                          ")");
-    learning::load_net_json(checkpoint.at("net"), net, checkpointUsed);
-    adam.state_from_json(checkpoint.at("adam"));
-    learning::rng_from_json(checkpoint.at("rng"), rng);
-    schedule.fromJson(checkpoint.at("schedule"));
-    step = checkpoint.at("step").get<int>();
-    if (mode == learning::TargetMode::kEma) {
-      learning::load_state_dict(checkpoint.at("ema"), emaTarget.parameters(), checkpointUsed);
-      emaTarget.standardisation = net.encoder.standardisation;
-    }
-    run.cutLog("loss.jsonl", [&](const json& line) { return line.value("step", 0) <= step; });
-    run.recordResume(
-        {{"step", step},
-         {"checkpoint", checkpointUsed},
-         {"commandLine", options.commandLine},
-         {"manifest", makeManifest(json::object(), std::nullopt, options.commandLine)}});
-    progress << "pretrain: resuming " << options.out << " at step " << step << " from "
-             << checkpointUsed << "\n";
-  } else {
-    fs::remove(lossPath);
-    json manifest = makeManifest(config.toJson(), config.seed, options.commandLine);
-    manifest["stage"] = "pretrain";
-    manifest["data"] = {{"path", options.data},
-                        {"samples", frames},
-                        {"trainFrames", trainFrames},
-                        {"validationFrames", validationFrames},
-                        {"sampleInterval", series.sampleInterval},
-                        {"fingerprint", dataHash},
-                        {"manifest", series.manifest}};
-    run.writeManifest(manifest);
+// The learning module's thread count, set before anything is computed (results do not depend on
+// it).
+PretrainConfig withThreads(PretrainConfig config) {
+  learning::set_num_threads(config.threads);
+  return config;
+}
+
+const std::string& requireOut(const PretrainOptions& options) {
+  if (options.out.empty()) throw TrainingError("pretrain: --out RUN is required");
+  fs::create_directories(options.out);
+  return options.out;
+}
+
+// One pretraining run: the model, its optimiser and data order (fresh or from the checkpoint),
+// and the loop that trains, validates, logs and checkpoints them. The run folder (RunFolder) owns
+// the files: manifest, checkpoints, loss.jsonl cut back on resume.
+class PretrainRun {
+ public:
+  explicit PretrainRun(const PretrainOptions& options)
+      : o_(options),
+        progress_(options.progress ? *options.progress : std::cerr),
+        run_(requireOut(options), "pretrain", kCheckpointFormat),
+        lossPath_(run_.file("loss.jsonl")),
+        config_(withThreads(resolveConfig(options, run_, progress_, checkpoint_, checkpointUsed_))),
+        split_(splitInTime(options.data, config_)),
+        mode_(learning::target_mode_from_string(config_.target)),
+        net_(makeNet(split_, config_)),
+        emaTarget_(net_.encoder),
+        adam_({{net_.parameters(), config_.learningRate, config_.weightDecay}}),
+        rng_(config_.seed ^ 0xD1B54A32D192ED03ULL),  // data order; init uses `seed` itself
+        schedule_(0, split_.trainFrames - split_.span, config_.batchSize / config_.chunks,
+                  config_.chunks),
+        dataHash_(fingerprint(split_.series)) {
+    if (o_.resume)
+      resume();
+    else
+      start();
+    progress_ << "pretrain: " << o_.data << ": " << split_.trainFrames << " training frames, "
+              << split_.validationFrames << " validation frames (" << split_.validationStarts.size()
+              << " windows scored), window " << config_.window << ", horizon " << config_.horizon
+              << ", batch " << config_.batchSize << " (" << config_.chunks << " runs of "
+              << config_.batchSize / config_.chunks << "), " << schedule_.batchesPerEpoch()
+              << " batches per epoch, target " << config_.target << "\n";
   }
 
-  progress << "pretrain: " << options.data << ": " << trainFrames << " training frames, "
-           << validationFrames << " validation frames (" << validationStarts.size()
-           << " windows scored), window " << config.window << ", horizon " << config.horizon
-           << ", batch " << config.batchSize << " (" << config.chunks << " runs of "
-           << config.batchSize / config.chunks << "), " << schedule.batchesPerEpoch()
-           << " batches per epoch, target " << config.target << "\n";
+  // Trains to config.steps (or options.stopAfterStep, as if killed: no final files).
+  PretrainResult train() {
+    if (step_ == 0) logUntrained();
+    Accumulator acc;
+    const learning::NamedParameters<float> params = net_.parameters();
+    const int startStep = step_;
+    const Stopwatch loopClock;
+    while (step_ < config_.steps) {
+      const double lr = learningRateAt(config_, step_);
+      adam_.set_lr(0, lr);
+      const auto batch = learning::make_window_batch(
+          split_.train, schedule_.next(rng_), config_.window, kFuture, true, config_.horizon);
+      adam_.zero_grad();
+      const learning::PretrainStats s =
+          learning::pretrain_forward_backward(net_, batch, mode_, emaOrNull());
+      if (!std::isfinite(s.loss))
+        throw TrainingError("pretrain: the loss is not finite at step " +
+                            std::to_string(step_ + 1) + " (lower learningRate?)");
+      const double gradNorm =
+          learning::clip_grad_norm(params, config_.gradClip > 0 ? config_.gradClip : kInf);
+      adam_.step();
+      if (mode_ == learning::TargetMode::kEma)
+        learning::ema_update(emaTarget_, net_.encoder, config_.emaDecay);
+      ++step_;
+      acc.add(s, gradNorm);
 
-  const auto saveCheckpoint = [&]() {
-    json ck = {{"format", kCheckpointFormat},
-               {"step", step},
-               {"config", config.toJson()},
-               {"data", {{"path", options.data}, {"samples", frames}, {"fingerprint", dataHash}}},
-               {"net", learning::net_to_json(net)},
-               {"adam", adam.state_to_json()},
-               {"rng", learning::rng_to_json(rng)},
-               {"schedule", schedule.toJson()}};
-    if (mode == learning::TargetMode::kEma)
-      ck["ema"] = learning::state_dict_to_json(emaTarget.parameters(), json::object());
-    run.writeCheckpoint(ck);
-  };
+      if (step_ % config_.logEvery == 0 || step_ == config_.steps) {
+        logStep(acc, lr, double(step_ - startStep) / std::max(loopClock.seconds(), 1e-9),
+                loopClock.seconds());
+        acc = Accumulator{};
+        if (step_ % config_.checkpointEvery == 0 || step_ == config_.steps) saveCheckpoint();
+      }
+      if (o_.stopAfterStep >= 0 && step_ >= o_.stopAfterStep && step_ < config_.steps) {
+        result_.steps = step_;
+        result_.wallSeconds = wall_.seconds();
+        return result_;
+      }
+    }
+    result_.stepsPerSecond = double(step_ - startStep) / std::max(loopClock.seconds(), 1e-9);
+    finish(startStep);
+    return result_;
+  }
 
-  PretrainResult result;
-  double validationSeconds = 0;
-  const auto addValidation = [&](json& line) {
-    if (validationStarts.empty()) {
+ private:
+  const learning::SpatialEncoder<float>* emaOrNull() const {
+    return mode_ == learning::TargetMode::kEma ? &emaTarget_ : nullptr;
+  }
+
+  void resume() {
+    const json& data = checkpoint_.at("data");
+    if (data.at("samples").get<int>() != split_.series.frames() ||
+        data.at("fingerprint").get<std::uint64_t>() != dataHash_)
+      throw TrainingError(o_.data + ": not the data set the checkpoint was trained on (" +
+                          checkpointUsed_ + " was made from " + data.at("path").get<std::string>() +
+                          ")");
+    learning::load_net_json(checkpoint_.at("net"), net_, checkpointUsed_);
+    adam_.state_from_json(checkpoint_.at("adam"));
+    learning::rng_from_json(checkpoint_.at("rng"), rng_);
+    schedule_.fromJson(checkpoint_.at("schedule"));
+    step_ = checkpoint_.at("step").get<int>();
+    if (mode_ == learning::TargetMode::kEma) {
+      learning::load_state_dict(checkpoint_.at("ema"), emaTarget_.parameters(), checkpointUsed_);
+      emaTarget_.standardisation = net_.encoder.standardisation;
+    }
+    run_.cutLog("loss.jsonl", [&](const json& line) { return line.value("step", 0) <= step_; });
+    run_.recordResume({{"step", step_},
+                       {"checkpoint", checkpointUsed_},
+                       {"commandLine", o_.commandLine},
+                       {"manifest", makeManifest(json::object(), std::nullopt, o_.commandLine)}});
+    progress_ << "pretrain: resuming " << o_.out << " at step " << step_ << " from "
+              << checkpointUsed_ << "\n";
+  }
+
+  void start() {
+    fs::remove(lossPath_);
+    json manifest = makeManifest(config_.toJson(), config_.seed, o_.commandLine);
+    manifest["stage"] = "pretrain";
+    manifest["data"] = {{"path", o_.data},
+                        {"samples", split_.series.frames()},
+                        {"trainFrames", split_.trainFrames},
+                        {"validationFrames", split_.validationFrames},
+                        {"sampleInterval", split_.series.sampleInterval},
+                        {"fingerprint", dataHash_},
+                        {"manifest", split_.series.manifest}};
+    run_.writeManifest(manifest);
+  }
+
+  void saveCheckpoint() {
+    json ck = {
+        {"format", kCheckpointFormat},
+        {"step", step_},
+        {"config", config_.toJson()},
+        {"data",
+         {{"path", o_.data}, {"samples", split_.series.frames()}, {"fingerprint", dataHash_}}},
+        {"net", learning::net_to_json(net_)},
+        {"adam", adam_.state_to_json()},
+        {"rng", learning::rng_to_json(rng_)},
+        {"schedule", schedule_.toJson()}};
+    if (mode_ == learning::TargetMode::kEma)
+      ck["ema"] = learning::state_dict_to_json(emaTarget_.parameters(), json::object());
+    run_.writeCheckpoint(ck);
+  }
+
+  // The validation split's scores into `line` (null without a validation split).
+  void addValidation(json& line) {
+    if (split_.validationStarts.empty()) {
       line["val_loss"] = nullptr;
       return;
     }
     const Stopwatch validationClock;
-    const learning::PretrainStats v =
-        evaluate(net, validation, validationStarts, config.window, config.horizon, mode,
-                 mode == learning::TargetMode::kEma ? &emaTarget : nullptr);
+    const learning::PretrainStats v = evaluate(net_, split_.validation, split_.validationStarts,
+                                               config_.window, config_.horizon, mode_, emaOrNull());
     line["val_loss"] = v.loss;
     line["val_cos1"] = v.cosine1;
     line["val_cos2"] = v.cosine2;
@@ -353,11 +323,12 @@ PretrainResult runPretrain(const PretrainOptions& options) {
     // needs no dynamics (docs/pretrain-perceive.md).
     line["val_persistence_cos1"] = v.persistence1;
     line["val_persistence_cos2"] = v.persistence2;
-    result.validationLoss = v.loss;
-    result.validation = v;
-    validationSeconds += validationClock.seconds();
-  };
-  if (step == 0) {  // the untrained network: where the curves start
+    result_.validationLoss = v.loss;
+    result_.validation = v;
+    validationSeconds_ += validationClock.seconds();
+  }
+
+  void logUntrained() {  // where the curves start
     json line = {{"step", 0},
                  {"epoch", 0},
                  {"train_loss", nullptr},
@@ -365,103 +336,97 @@ PretrainResult runPretrain(const PretrainOptions& options) {
                  {"train_cos2", nullptr},
                  {"collapse", nullptr},
                  {"grad_norm", nullptr},
-                 {"lr", learningRateAt(config, 0)}};
+                 {"lr", learningRateAt(config_, 0)}};
     addValidation(line);
-    appendJsonLine(lossPath, line);
-  }
-  Accumulator acc;
-  const learning::NamedParameters<float> params = net.parameters();
-  const int startStep = step;
-  const Stopwatch loopClock;
-  while (step < config.steps) {
-    const double lr = learningRateAt(config, step);
-    adam.set_lr(0, lr);
-    const auto batch = learning::make_window_batch(train, schedule.next(rng), config.window,
-                                                   kFuture, true, config.horizon);
-    adam.zero_grad();
-    const learning::PretrainStats s = learning::pretrain_forward_backward(
-        net, batch, mode, mode == learning::TargetMode::kEma ? &emaTarget : nullptr);
-    if (!std::isfinite(s.loss))
-      throw TrainingError("pretrain: the loss is not finite at step " + std::to_string(step + 1) +
-                          " (lower learningRate?)");
-    const double gradNorm =
-        learning::clip_grad_norm(params, config.gradClip > 0 ? config.gradClip : kInf);
-    adam.step();
-    if (mode == learning::TargetMode::kEma)
-      learning::ema_update(emaTarget, net.encoder, config.emaDecay);
-    ++step;
-    acc.add(s, gradNorm);
-
-    if (step % config.logEvery == 0 || step == config.steps) {
-      const double n = acc.n;
-      json line = {{"step", step},
-                   {"epoch", schedule.epoch()},
-                   {"train_loss", acc.loss / n},
-                   {"train_cos1", acc.cos1 / n},
-                   {"train_cos2", acc.cos2 / n},
-                   {"collapse", acc.collapse / n},
-                   {"grad_norm", acc.gradNorm / n},
-                   {"lr", lr}};
-      result.trainLoss = acc.loss / n;
-      result.collapse = acc.collapse / n;
-      addValidation(line);
-      appendJsonLine(lossPath, line);
-      acc = Accumulator{};
-      const double elapsed = loopClock.seconds();
-      const double rate = double(step - startStep) / std::max(elapsed, 1e-9);
-      std::ostringstream text;
-      text.precision(4);
-      text << "pretrain: step " << step << "/" << config.steps << " epoch " << schedule.epoch()
-           << " train " << line["train_loss"].get<double>();
-      if (!validationStarts.empty()) text << " val " << line["val_loss"].get<double>();
-      text << " collapse " << line["collapse"].get<double>() << " lr " << lr << " | " << rate
-           << " steps/s, " << formatDuration(elapsed) << " elapsed, ETA "
-           << formatDuration(double(config.steps - step) / rate) << "\n";
-      progress << text.str() << std::flush;
-      if (step % config.checkpointEvery == 0 || step == config.steps) saveCheckpoint();
-    }
-    if (options.stopAfterStep >= 0 && step >= options.stopAfterStep && step < config.steps) {
-      result.steps = step;
-      result.wallSeconds = wall.seconds();
-      return result;  // as if killed: no final files
-    }
+    appendJsonLine(lossPath_, line);
   }
 
-  learning::save_weights(file("encoder.json"), net);
-  result.steps = step;
-  result.finished = true;
-  result.wallSeconds = wall.seconds();
-  result.stepsPerSecond = double(step - startStep) / std::max(loopClock.seconds(), 1e-9);
-  const json summary = {
-      {"steps", step},
-      {"trainLoss", result.trainLoss},
-      {"validationLoss", validationStarts.empty() ? json(nullptr) : json(result.validationLoss)},
-      {"validationCosines",
-       validationStarts.empty()
-           ? json(nullptr)
-           : json{{"learned", {result.validation.cosine1, result.validation.cosine2}},
-                  {"persistence",
-                   {result.validation.persistence1, result.validation.persistence2}}}},
-      {"collapse", result.collapse},
-      {"wallSeconds", result.wallSeconds},
-      {"stepsThisRun", step - startStep},
-      {"stepsPerSecond", result.stepsPerSecond},
-      {"windowsPerSecond", result.stepsPerSecond * config.batchSize},
-      {"validationSeconds", validationSeconds},
-      {"threads", config.threads}};
-  writeJsonAtomically(file("summary.json"), summary);
-  if (options.plot) {
-    const std::string problem = runPlotScript("plot_pretrain.py", {lossPath, file("loss.png")});
-    if (!problem.empty()) progress << "pretrain: warning: no loss.png (" << problem << ")\n";
+  void logStep(const Accumulator& acc, double lr, double rate, double elapsed) {
+    const double n = acc.n;
+    json line = {{"step", step_},
+                 {"epoch", schedule_.epoch()},
+                 {"train_loss", acc.loss / n},
+                 {"train_cos1", acc.cos1 / n},
+                 {"train_cos2", acc.cos2 / n},
+                 {"collapse", acc.collapse / n},
+                 {"grad_norm", acc.gradNorm / n},
+                 {"lr", lr}};
+    result_.trainLoss = acc.loss / n;
+    result_.collapse = acc.collapse / n;
+    addValidation(line);
+    appendJsonLine(lossPath_, line);
+    std::ostringstream text;
+    text.precision(4);
+    text << "pretrain: step " << step_ << "/" << config_.steps << " epoch " << schedule_.epoch()
+         << " train " << line["train_loss"].get<double>();
+    if (!split_.validationStarts.empty()) text << " val " << line["val_loss"].get<double>();
+    text << " collapse " << line["collapse"].get<double>() << " lr " << lr << " | " << rate
+         << " steps/s, " << formatDuration(elapsed) << " elapsed, ETA "
+         << formatDuration(double(config_.steps - step_) / rate) << "\n";
+    progress_ << text.str() << std::flush;
   }
-  if (!validationStarts.empty())
-    progress << "pretrain: validation cosines t+" << config.horizon << ", t+" << 2 * config.horizon
-             << ": learned " << result.validation.cosine1 << ", " << result.validation.cosine2
-             << "; persistence (z_t) " << result.validation.persistence1 << ", "
-             << result.validation.persistence2 << "\n";
-  progress << "pretrain: wrote " << file("encoder.json") << " after " << step << " steps in "
-           << formatDuration(result.wallSeconds) << " (" << result.stepsPerSecond << " steps/s)\n";
-  return result;
-}
+
+  // encoder.json, summary.json, loss.png.
+  void finish(int startStep) {
+    const std::string encoderPath = run_.file("encoder.json");
+    learning::save_weights(encoderPath, net_);
+    result_.steps = step_;
+    result_.finished = true;
+    result_.wallSeconds = wall_.seconds();
+    const bool validated = !split_.validationStarts.empty();
+    const learning::PretrainStats& v = result_.validation;
+    const json summary = {
+        {"steps", step_},
+        {"trainLoss", result_.trainLoss},
+        {"validationLoss", validated ? json(result_.validationLoss) : json(nullptr)},
+        {"validationCosines", validated ? json{{"learned", {v.cosine1, v.cosine2}},
+                                               {"persistence", {v.persistence1, v.persistence2}}}
+                                        : json(nullptr)},
+        {"collapse", result_.collapse},
+        {"wallSeconds", result_.wallSeconds},
+        {"stepsThisRun", step_ - startStep},
+        {"stepsPerSecond", result_.stepsPerSecond},
+        {"windowsPerSecond", result_.stepsPerSecond * config_.batchSize},
+        {"validationSeconds", validationSeconds_},
+        {"threads", config_.threads}};
+    writeJsonAtomically(run_.file("summary.json"), summary);
+    if (o_.plot) {
+      const std::string problem =
+          runPlotScript("plot_pretrain.py", {lossPath_, run_.file("loss.png")});
+      if (!problem.empty()) progress_ << "pretrain: warning: no loss.png (" << problem << ")\n";
+    }
+    if (validated)
+      progress_ << "pretrain: validation cosines t+" << config_.horizon << ", t+"
+                << 2 * config_.horizon << ": learned " << v.cosine1 << ", " << v.cosine2
+                << "; persistence (z_t) " << v.persistence1 << ", " << v.persistence2 << "\n";
+    progress_ << "pretrain: wrote " << encoderPath << " after " << step_ << " steps in "
+              << formatDuration(result_.wallSeconds) << " (" << result_.stepsPerSecond
+              << " steps/s)\n";
+  }
+
+  const PretrainOptions& o_;
+  std::ostream& progress_;
+  const Stopwatch wall_;
+  const RunFolder run_;
+  const std::string lossPath_;
+  json checkpoint_;             // read by resolveConfig on --resume
+  std::string checkpointUsed_;  // the file it came from (checkpoint.json or .prev)
+  const PretrainConfig config_;
+  const PretrainSplit split_;
+  const learning::TargetMode mode_;
+  learning::PerceptionNet<float> net_;
+  learning::SpatialEncoder<float> emaTarget_;  // the EMA target encoder (target "ema")
+  learning::Adam<float> adam_;
+  learning::Rng rng_;
+  BatchSchedule schedule_;
+  const std::uint64_t dataHash_;
+  int step_ = 0;
+  PretrainResult result_;
+  double validationSeconds_ = 0;
+};
+
+}  // namespace
+
+PretrainResult runPretrain(const PretrainOptions& options) { return PretrainRun(options).train(); }
 
 }  // namespace perceptfoam

@@ -217,7 +217,10 @@ std::vector<std::string> validationCaseNames(const std::vector<std::string>& req
   return ordered;
 }
 
-ValidationReport runValidation(const ValidationOptions& options) {
+namespace {
+
+// The options' own checks (the cases' configs are checked with the jobs); returns the transient.
+double checkValidationOptions(const ValidationOptions& options) {
   if (options.outDir.empty()) throw ConfigError("validate: --out DIR is required");
   if (!(options.duration > 0)) {
     throw ConfigError("validate: --duration must be > 0 (got " + formatNumber(options.duration) +
@@ -252,6 +255,11 @@ ValidationReport runValidation(const ValidationOptions& options) {
     parseCaseConfig(validationCaseConfig(options, "small", "singleCylinder", 100),
                     "validate --ddt-scheme");
   meshPreset(options.preset);
+  return transient;
+}
+
+// The cases asked for, with cylinder100 added when the oscillating case needs its frequency.
+std::vector<std::string> validationCases(const ValidationOptions& options) {
   std::vector<std::string> names = validationCaseNames(options.cases);
   const bool wantOscillating = std::find(names.begin(), names.end(), "oscillating") != names.end();
   const bool needCylinder100 = wantOscillating && !options.oscillationFrequency;
@@ -262,7 +270,14 @@ ValidationReport runValidation(const ValidationOptions& options) {
     names.insert(names.begin(), "cylinder100");
   }
 
-  // The jobs, cylinder100 first (the oscillating case waits for its frequency), oscillating last.
+  return names;
+}
+
+// The jobs, cylinder100 first (the oscillating case waits for its frequency), oscillating last;
+// each job's case config checked before anything runs.
+std::vector<Job> validationJobs(const std::vector<std::string>& names,
+                                const ValidationOptions& options) {
+  const bool wantOscillating = std::find(names.begin(), names.end(), "oscillating") != names.end();
   std::vector<Job> jobs;
   for (const std::string& name : names) {
     if (name.rfind("cylinder", 0) == 0) {
@@ -287,15 +302,29 @@ ValidationReport runValidation(const ValidationOptions& options) {
   }
   for (Job& job : jobs) parseCaseConfig(job.config, "validate " + job.name);  // fail early
 
-  fs::create_directories(options.outDir);
+  return jobs;
+}
+
+// Every job's result (empty where it failed) and error message (empty where it ran).
+struct JobOutcomes {
+  std::vector<std::optional<ValidationCaseResult>> results;
+  std::vector<std::string> errors;
+};
+
+// Runs the jobs on options.jobs threads. The oscillating case waits for cylinder100's shedding
+// frequency (or takes --oscillation-frequency) and fails when cylinder100 did.
+JobOutcomes runJobs(const std::vector<Job>& jobs, const ValidationOptions& options,
+                    double transient) {
   std::promise<double> sheddingPromise;
   std::shared_future<double> sheddingFrequency = sheddingPromise.get_future().share();
   if (options.oscillationFrequency) sheddingPromise.set_value(*options.oscillationFrequency / 2);
   bool sheddingSet = bool(options.oscillationFrequency);
   std::mutex mutex;
 
-  std::vector<std::optional<ValidationCaseResult>> results(jobs.size());
-  std::vector<std::string> errors(jobs.size());
+  JobOutcomes out{std::vector<std::optional<ValidationCaseResult>>(jobs.size()),
+                  std::vector<std::string>(jobs.size())};
+  auto& results = out.results;
+  auto& errors = out.errors;
   std::atomic<std::size_t> next{0};
   auto worker = [&]() {
     for (std::size_t i = next++; i < jobs.size(); i = next++) {
@@ -338,6 +367,13 @@ ValidationReport runValidation(const ValidationOptions& options) {
   for (int j = 0; j < std::max(1, options.jobs); ++j) workers.emplace_back(worker);
   for (std::thread& w : workers) w.join();
 
+  return out;
+}
+
+// The report of the cases that ran: their rows, the convergence pair, the manifest.
+ValidationReport assembleReport(const std::vector<std::string>& names,
+                                const std::vector<std::optional<ValidationCaseResult>>& results,
+                                const ValidationOptions& options, double transient) {
   ValidationReport report;
   std::map<std::string, const ValidationCaseResult*> byName;
   for (const auto& r : results) {
@@ -368,14 +404,11 @@ ValidationReport runValidation(const ValidationOptions& options) {
   if (options.restartInterval) suite["restartInterval"] = *options.restartInterval;
   report.manifest = makeManifest(suite, std::nullopt, options.commandLine);
 
-  std::string failed;
-  for (const std::string& e : errors) {
-    if (!e.empty()) failed += "\n  " + e;
-  }
-  if (report.cases.empty()) {  // keep the table of an earlier run rather than an empty one
-    throw std::runtime_error("validate: every case failed; nothing written:" + failed);
-  }
+  return report;
+}
 
+// validation.md, validation.json, manifest.json and (options.plots) the figures.
+void writeValidationOutputs(const ValidationReport& report, const ValidationOptions& options) {
   const fs::path mdFile = options.outDir / "validation.md";
   std::ofstream(mdFile) << "# PerceptFoam solver validation (docs/paper.md section 8)\n\n"
                         << validationTableMarkdown(report);
@@ -397,7 +430,27 @@ ValidationReport runValidation(const ValidationOptions& options) {
       std::cerr << "validate: figures in " << (options.outDir / "figures").string() << std::endl;
     }
   }
+}
 
+}  // namespace
+
+ValidationReport runValidation(const ValidationOptions& options) {
+  const double transient = checkValidationOptions(options);
+  const std::vector<std::string> names = validationCases(options);
+  const std::vector<Job> jobs = validationJobs(names, options);
+  fs::create_directories(options.outDir);
+  const JobOutcomes outcomes = runJobs(jobs, options, transient);
+  const ValidationReport report = assembleReport(names, outcomes.results, options, transient);
+  const std::vector<std::string>& errors = outcomes.errors;
+  std::string failed;
+  for (const std::string& e : errors) {
+    if (!e.empty()) failed += "\n  " + e;
+  }
+  if (report.cases.empty()) {  // keep the table of an earlier run rather than an empty one
+    throw std::runtime_error("validate: every case failed; nothing written:" + failed);
+  }
+
+  writeValidationOutputs(report, options);
   if (!failed.empty()) {
     throw std::runtime_error(
         "validate: some cases failed (the table holds the others; run the same command again to "

@@ -1,12 +1,12 @@
 # Unit tests of the learning module (label: learning). The suite runs in well under two minutes
 # on two cores in Release.
 set(PERCEPTFOAM_LEARNING_TESTS
-  test_layers
-  test_network
-  test_optim
-  test_weights
-  test_learning
-  test_ppo
+  layers_test
+  network_test
+  optim_test
+  weights_test
+  learning_test
+  ppo_test
 )
 foreach(name IN LISTS PERCEPTFOAM_LEARNING_TESTS)
   add_executable(learning_${name} ${name}.cpp)
@@ -35,9 +35,9 @@ endforeach()
 # Where libtorch is installed (Debian libtorch-dev; not in CI): the twin in libtorch itself.
 find_package(Torch QUIET)
 if(Torch_FOUND)
-  add_executable(learning_test_libtorch_twin test_libtorch_twin.cpp)
-  target_link_libraries(learning_test_libtorch_twin PRIVATE perceptfoam_learning GTest::gtest_main
+  add_executable(learning_libtorch_twin_test libtorch_twin_test.cpp)
+  target_link_libraries(learning_libtorch_twin_test PRIVATE perceptfoam_learning GTest::gtest_main
                                                             ${TORCH_LIBRARIES})
-  perceptfoam_warnings(learning_test_libtorch_twin)
-  gtest_discover_tests(learning_test_libtorch_twin PROPERTIES LABELS learning DISCOVERY_TIMEOUT 60)
+  perceptfoam_warnings(learning_libtorch_twin_test)
+  gtest_discover_tests(learning_libtorch_twin_test PROPERTIES LABELS learning DISCOVERY_TIMEOUT 60)
 endif()

@@ -43,8 +43,7 @@ void addPretrainCommand(CLI::App& app, const CommandLine& commandLine) {
     if (options->run.out.empty()) throw std::runtime_error("pretrain: --out RUN is required");
     options->run.commandLine = commandLine;
     options->run.plot = !options->noPlot;
-    const RunLock lock(options->run.out, commandLine);  // one pretrain per RUN folder
-    runPretrain(options->run);
+    runPretrain(options->run);  // its RunFolder holds RUN's lock: one pretrain per folder
   });
 }
 

@@ -10,8 +10,12 @@ namespace perceptfoam {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-RunFolder::RunFolder(std::string dir, std::string stage, std::string checkpointFormat)
-    : dir_(std::move(dir)), stage_(std::move(stage)), format_(std::move(checkpointFormat)) {}
+RunFolder::RunFolder(std::string dir, std::string stage, std::string checkpointFormat,
+                     const std::vector<std::string>& commandLine, std::ostream* messages)
+    : dir_(std::move(dir)),
+      stage_(std::move(stage)),
+      format_(std::move(checkpointFormat)),
+      lock_(dir_, commandLine, messages) {}
 
 std::string RunFolder::file(const std::string& name) const {
   return (fs::path(dir_) / name).string();

@@ -1,4 +1,5 @@
 // A stage's output folder and the part of its lifecycle every resumable stage shares:
+//   - the folder's lock (RunLock) is held while the RunFolder lives: one invocation per folder;
 //   - a fresh run refuses a folder that already holds a checkpoint (no silent overwrite);
 //   - `--resume` reads RUN/checkpoint.json, falling back to checkpoint.prev.json when it is
 //     damaged (the damaged file is kept as .damaged), and refuses a folder without either;
@@ -16,13 +17,18 @@
 #include <string>
 #include <vector>
 
+#include "driver/core/run_lock.hpp"
+
 namespace perceptfoam {
 
 class RunFolder {
  public:
-  // `stage` names the stage in messages ("pretrain", "rl"); `checkpointFormat` is the "format"
-  // every checkpoint of the stage carries (a file of another stage is refused).
-  RunFolder(std::string dir, std::string stage, std::string checkpointFormat);
+  // Creates `dir` when missing and takes its lock (RunLockBusy when another live process holds it;
+  // `commandLine` is recorded in the lock, stale-lock messages go to `messages`). `stage` names
+  // the stage in messages ("pretrain", "rl"); `checkpointFormat` is the "format" every checkpoint
+  // of the stage carries (a file of another stage is refused).
+  RunFolder(std::string dir, std::string stage, std::string checkpointFormat,
+            const std::vector<std::string>& commandLine, std::ostream* messages = nullptr);
 
   const std::string& dir() const { return dir_; }
   std::string file(const std::string& name) const;  // RUN/name
@@ -50,6 +56,7 @@ class RunFolder {
 
  private:
   std::string dir_, stage_, format_;
+  RunLock lock_;
 };
 
 }  // namespace perceptfoam

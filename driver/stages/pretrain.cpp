@@ -179,7 +179,7 @@ class PretrainRun {
   explicit PretrainRun(const PretrainOptions& options)
       : o_(options),
         progress_(options.progress ? *options.progress : std::cerr),
-        run_(requireOut(options), "pretrain", kCheckpointFormat),
+        run_(requireOut(options), "pretrain", kCheckpointFormat, options.commandLine, &progress_),
         lossPath_(run_.file("loss.jsonl")),
         config_(withThreads(resolveConfig(options, run_, progress_, checkpoint_, checkpointUsed_))),
         split_(splitInTime(options.data, config_)),

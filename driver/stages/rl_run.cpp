@@ -12,7 +12,6 @@
 #include "driver/core/manifest.hpp"
 #include "driver/core/run_files.hpp"
 #include "driver/core/run_folder.hpp"
-#include "driver/core/run_lock.hpp"
 #include "driver/fluid/flow_factory.hpp"
 #include "learning/ppo.h"
 #include "learning/state_dict.h"
@@ -90,8 +89,7 @@ class RlRun {
 
   RlRunResult run() {
     Stopwatch wall;
-    const RunLock lock(dir_.string(), o_.commandLine, &progress_);
-    const RunFolder folder(dir_.string(), "rl", kCheckpointFormat);
+    const RunFolder folder(dir_.string(), "rl", kCheckpointFormat, o_.commandLine, &progress_);
     std::vector<EnvState> states;
     if (folder.hasCheckpoint()) {
       if (!o_.resume) folder.refuseCheckpoint();

@@ -4,11 +4,17 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <iostream>
 #include <map>
 
 #include "driver/core/dataset.hpp"
 #include "driver/core/manifest.hpp"
 #include "driver/core/process.hpp"
+#include "driver/core/signal_stats.hpp"
+#include "driver/fluid/case_writer.hpp"
+#include "driver/fluid/openfoam_environment.hpp"
+#include "driver/fluid/simulate.hpp"
 #include "driver/stages/validation.hpp"
 #include "tests/driver/test_util.hpp"
 #include "tests/solver/solver_test_support.hpp"
@@ -126,6 +132,49 @@ TEST(Validation, ShortSingleAndOscillatingCylinderRunsGiveATable) {
   EXPECT_LT(longer.cases[0].stats.cdMean, 2.0);
   EXPECT_TRUE(fs::exists(options.outDir / "cylinder100" / "3"));
   EXPECT_TRUE(fs::exists(options.outDir / "cylinder100" / "6"));
+}
+
+// Shedding on the real solver, short enough for CI: from the committed developed flow of the
+// small single cylinder at Re 100 (data/states/small-cylinder100-t100.tar.xz, the t = 100 fields
+// of the validation case's config), about three periods, against the long validation run of the
+// same mesh (data/validation/small/cylinder100, 11 periods over t 75-150): t 101-124. Bands: St 1%,
+// mean Cd 0.5%, Cl amplitude 2%, where the restart measured -0.02%, -0.007% and -0.05%. A missing
+// viscous force (Cd about a quarter low at Re 100), a wrong force normalisation, the medium mesh's
+// shedding (St +7%) or a time step that changed it would fail them.
+TEST(Shedding, ThreePeriodsFromTheDevelopedStateMatchTheLongRun) {
+  const fs::path source = PERCEPTFOAM_SOURCE_DIR;
+  const fs::path longRun = source / "data/validation/small/cylinder100";
+  nlohmann::json config = readJsonFile((longRun / "perceptfoam.json").string()).at("config");
+  config["endTime"] = 100.0;
+  config["writeInterval"] = 4.0;  // 100 and the new end are restart times
+  if (config["deltaT"].is_null()) config.erase("deltaT");
+  const fs::path dir = testCaseDir();
+  writeCase(parseCaseConfig(config, longRun.string()), dir, defaultCaseWriterOptions());
+  meshCase(dir);
+  const std::string unpack = "tar -xJf '" +
+                             (source / "data/states/small-cylinder100-t100.tar.xz").string() +
+                             "' -C '" + dir.string() + "'";
+  ASSERT_EQ(std::system(unpack.c_str()), 0) << unpack;
+  ASSERT_TRUE(fs::exists(dir / "100" / "U"));
+  extendCase(dir, 124);
+  simulateCase(dir, SimulateOptions{});
+
+  const DataSet data = readDataSet((dir / "samples.h5").string());
+  ASSERT_GT(data.size(), 0u);
+  EXPECT_NEAR(data.time.front(), 100.1, 1e-9);  // it went on from the state, not from t = 0
+  // One unit for the restart to settle (the fields are written at 10 digits).
+  const WakeStatistics stats = wakeStatistics(data.time, data.agentCd, data.agentCl, 101);
+  const nlohmann::json reference = readJsonFile((longRun / "validation-stats.json").string());
+  const auto ref = [&](const char* name) { return reference.at(name).get<double>(); };
+  EXPECT_GE(stats.periods, 2);
+  const auto relative = [](double measured, double expected) { return measured / expected - 1; };
+  EXPECT_NEAR(relative(stats.strouhalCrossings, ref("frequencyCrossings")), 0, 0.01);
+  EXPECT_NEAR(relative(stats.cdMean, ref("cdMean")), 0, 0.005);
+  EXPECT_NEAR(relative(stats.clAmplitude, ref("clAmplitude")), 0, 0.02);
+  std::cout << "shedding: St " << stats.strouhalCrossings << " (long run "
+            << ref("frequencyCrossings") << "), mean Cd " << stats.cdMean << " (" << ref("cdMean")
+            << "), Cl amplitude " << stats.clAmplitude << " (" << ref("clAmplitude") << "), "
+            << stats.periods << " periods\n";
 }
 
 }  // namespace

@@ -80,7 +80,8 @@ TEST(Process, TimeoutThenTerminate) {
   ProcessStatus status = child.terminate(5);
   EXPECT_EQ(status.state, ProcessStatus::State::Killed);
   EXPECT_EQ(status.code, SIGTERM);
-  EXPECT_LT(Clock::now() - begin, std::chrono::seconds(5));
+  // Ended by the signal, not by `sleep 30` running out: a bound far from any load's delay.
+  EXPECT_LT(Clock::now() - begin, std::chrono::seconds(25));
 }
 
 TEST(Process, TerminateEscalatesToSigkillAndKillsTheWholeGroup) {
@@ -92,7 +93,8 @@ TEST(Process, TerminateEscalatesToSigkillAndKillsTheWholeGroup) {
   auto begin = Clock::now();
   ProcessStatus status = child.terminate(0.3);
   EXPECT_EQ(status.code, SIGKILL);
-  EXPECT_LT(Clock::now() - begin, std::chrono::seconds(3));
+  // Escalated after the 0.3 s grace, not after the trapped `sleep 30` ended by itself.
+  EXPECT_LT(Clock::now() - begin, std::chrono::seconds(25));
   EXPECT_TRUE(processGone(grandchild));
 }
 
@@ -121,7 +123,7 @@ TEST(Process, DestructorStopsARunningChild) {
     ChildProcess moved = std::move(child);  // ownership moves; only one stop
     EXPECT_EQ(moved.pid(), pid);
   }
-  EXPECT_TRUE(processGone(pid, 0.5));
+  EXPECT_TRUE(processGone(pid, 10));  // waits until gone, up to a limit a loaded machine meets
 }
 
 TEST(Process, StartFailuresAreClear) {

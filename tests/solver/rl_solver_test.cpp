@@ -15,6 +15,7 @@
 
 #include "driver/core/manifest.hpp"
 #include "driver/core/process.hpp"
+#include "driver/core/sample_file.hpp"
 #include "driver/stages/training_data.hpp"
 #include "solver_test_support.hpp"
 #include "tests/driver/test_util.hpp"
@@ -100,12 +101,29 @@ TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
   fs::copy(whole / "developed", part / "developed", fs::copy_options::recursive);
   ChildProcess disturbed = startRl(part, "");
   const fs::path env0 = part / run / "env0";
-  waitUntil([&] { return solverIn(env0).has_value(); }, 300, "the first episode's solver");
-  std::this_thread::sleep_for(std::chrono::seconds(3));
-  if (const std::optional<int> pid = solverIn(env0)) ::kill(*pid, SIGKILL);
+  // Each fault lands once the solver is inside a move (it has sampled past the episode's start),
+  // not after a fixed sleep: on a loaded machine a sleep can end before the solver starts.
+  const auto sampledPast = [&](double time) {
+    try {
+      const MergedSamples merged =
+          readMergedSamples((env0 / "postProcessing" / "agentTaps").string());
+      return !merged.samples.empty() && merged.samples.back().time > time;
+    } catch (const std::exception&) {
+      return false;  // no samples yet, or a line being written
+    }
+  };
+  const json developed = readJsonFile((part / "developed" / "developed.json").string());
+  const double start = developed.at("time").get<double>();
+  waitUntil([&] { return solverIn(env0).has_value() && sampledPast(start + 0.2); }, 300,
+            "the first episode's solver inside its first move");
+  const std::optional<int> first = solverIn(env0);
+  ASSERT_TRUE(first.has_value()) << "no solver to kill";
+  ::kill(*first, SIGKILL);
   waitUntil([&] { return lines(part / run / "log.jsonl") == 1; }, 600, "episode 1");
-  waitUntil([&] { return solverIn(env0).has_value(); }, 300, "the second episode's solver");
-  std::this_thread::sleep_for(std::chrono::seconds(3));
+  const double episode1End =
+      readJsonLines((part / run / "log.jsonl").string()).at(0).at("t_end").get<double>();
+  waitUntil([&] { return solverIn(env0).has_value() && sampledPast(episode1End + 0.2); }, 300,
+            "the second episode's solver inside its first move");
   disturbed.signalGroup(SIGKILL);
   EXPECT_FALSE(disturbed.waitFor(30)->succeeded());
   // PR_SET_PDEATHSIG: the killed driver's solver goes with it.

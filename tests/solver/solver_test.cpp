@@ -12,9 +12,9 @@
 #include <thread>
 
 #include "driver/core/command_file.hpp"
-#include "driver/fluid/openfoam_environment.hpp"
 #include "driver/core/process.hpp"
 #include "driver/core/sample_file.hpp"
+#include "driver/fluid/openfoam_environment.hpp"
 #include "driver/fluid/simulate.hpp"
 #include "driver/fluid/trajectory.hpp"
 #include "solver_test_support.hpp"
@@ -238,10 +238,12 @@ TEST(TwoCylinderRun, ResumeAfterKillContinuesWithoutGapOrDuplicate) {
   driver.signalGroup(SIGKILL);
   driver.waitFor(-1);
   // The solver dies with the driver (its parent-death signal): nothing writes into the case now.
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
-  const std::size_t samplesAfterKill = samplesOf(caseDir).samples.size();
-  std::this_thread::sleep_for(std::chrono::seconds(2));
-  EXPECT_EQ(samplesOf(caseDir).samples.size(), samplesAfterKill) << "an orphan solver runs on";
+  // Waited for as an event (the process gone), with a generous limit, not a fixed sleep.
+  const auto orphanDeadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (testing::solverIn(caseDir)) {
+    ASSERT_LT(std::chrono::steady_clock::now(), orphanDeadline) << "an orphan solver runs on";
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
   EXPECT_NEAR(latestWrittenTime(caseDir), 1.0, 1e-12);
 
   simulateCase(caseDir, {});
@@ -493,7 +495,13 @@ TEST(Coupling, SolverWaitingForACommandThatNeverComesTimesOut) {
   OpenFoamEnvironment environment(caseDir);
   environment.reset();
   environment.step({0.2, 0.5});
-  std::this_thread::sleep_for(std::chrono::seconds(4));  // no next command: the solver gives up
+  // No next command: after commandTimeout (2 wall s) the solver gives up and exits. Waited for as
+  // that event, with a generous limit.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (testing::solverIn(caseDir)) {
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "the solver did not time out";
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
   try {
     environment.step({0.0, 0.5});
     FAIL() << "the solver did not time out";

@@ -169,9 +169,7 @@ TEST(ConfigFaults, EveryFieldOutOfRangeNamesFileFieldAndRange) {
   TempFolder dir;
   const std::vector<ConfigKind> kinds = {
       {"rl", rlConfigSchema().helpText(),
-       [](const std::string& path) {
-         rlConfigSchema().load(path, rlPreset("reduced"));
-       }},
+       [](const std::string& path) { rlConfigSchema().load(path, rlPreset("reduced")); }},
       {"pretrain", pretrainConfigSchema().helpText(),
        [](const std::string& path) { loadPretrainConfig(path); }},
       {"perceive", perceiveConfigSchema().helpText(),
@@ -196,6 +194,71 @@ TEST(ConfigFaults, EveryFieldOutOfRangeNamesFileFieldAndRange) {
   }
   std::cout << "config: " << fields << " fields, " << runs << " bad values" << std::endl;
   recordFault("config value outside its range (every rl/pretrain/perceive field)", runs, survived,
+              0);
+}
+
+// The same refusals from cases written out here, with the constraints they stand for stated
+// independently of the parsers' field tables (which the test above reads its bad values from):
+// a discount is in [0, 1], a clip range and a learning rate are positive, a speed range is
+// ordered, a batch splits into whole runs, a horizon and a head are at least 1, a validation slice
+// leaves data to train on, a label cannot lie after the window, booleans are true or false.
+TEST(ConfigFaults, HandWrittenBadValuesAreRefusedWithTheirMessages) {
+  TempFolder dir;
+  struct Case {
+    std::string stage;
+    json config;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {"rl", {{"gamma", 1.5}}, "field 'gamma' = 1.5 is out of range [0, 1]"},
+      {"rl", {{"actionsPerEpisode", 0}}, "field 'actionsPerEpisode' = 0 is out of range [1, 1000]"},
+      {"rl", {{"clip", 0}}, "field 'clip' = 0 is out of range [0.01, 1]"},
+      {"rl", {{"policyLr", "fast"}}, "field 'policyLr' must be a number"},
+      {"rl",
+       {{"velMin", 0.5}, {"velMax", 0.4}},
+       "field 'velMin' = 0.5 must not exceed 'velMax' = 0.4"},
+      {"rl", {{"posMax", 1.5}}, "field 'posMax' = 1.5 is out of range [0.01, 1]"},
+      {"rl",
+       {{"reward", "speed"}},
+       "field 'reward' = \"speed\" is not allowed (one of: drag, drag_power, station_keeping, "
+       "lift_fluctuation)"},
+      {"pretrain",
+       {{"batchSize", 10}, {"chunks", 4}},
+       "field 'batchSize' = 10 must be a multiple of 'chunks' = 4"},
+      {"pretrain",
+       {{"warmupSteps", 100}, {"steps", 50}},
+       "field 'warmupSteps' = 100 must be less than 'steps' = 50"},
+      {"pretrain", {{"horizon", 0}}, "field 'horizon' = 0 is out of range [1, 10000]"},
+      {"pretrain",
+       {{"validationFraction", 1}},
+       "field 'validationFraction' = 1 is out of range [0, 0.9]"},
+      {"pretrain",
+       {{"target", "byol"}},
+       "field 'target' = \"byol\" is not allowed (one of: stop_gradient, ema, full_gradient)"},
+      {"perceive", {{"head", {64, 0}}}, "field 'head[1]' = 0 is out of range [1, 4096]"},
+      {"perceive", {{"labelLag", -1}}, "field 'labelLag' = -1 is out of range [0, 100000]"},
+      {"perceive", {{"learningRate", 0}}, "field 'learningRate' = 0 is out of range (0, 1]"},
+      {"perceive", {{"trainEncoder", "yes"}}, "field 'trainEncoder' must be true or false"},
+      {"perceive",
+       {{"target", "agent_y"}},
+       "field 'target' = \"agent_y\" is not allowed (one of: obstacle_y, obstacle_velocity, "
+       "obstacle_cl, agent_cd_forecast)"},
+  };
+  int survived = 0;
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const Case& c = cases[i];
+    SCOPED_TRACE(c.stage + " " + c.config.dump());
+    const std::string path = dir.file("hand-" + std::to_string(i) + ".json");
+    writeJson(path, c.config);
+    const std::string error = errorOf([&] {
+      if (c.stage == "rl") rlConfigSchema().load(path, rlPreset("reduced"));
+      if (c.stage == "pretrain") loadPretrainConfig(path);
+      if (c.stage == "perceive") loadPerceiveConfig(path);
+    });
+    EXPECT_EQ(error, path + ": " + c.message);
+    survived += error == path + ": " + c.message;
+  }
+  recordFault("config value outside its range (17 hand-written cases)", int(cases.size()), survived,
               0);
 }
 

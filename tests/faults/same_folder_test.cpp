@@ -4,12 +4,14 @@
 // result; a driver killed with SIGKILL leaves a stale lock the next run takes over; rl runs of
 // two encoders share one OUT.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
+#include <iostream>
 #include <sstream>
 
+#include "driver/core/run_lock.hpp"
 #include "driver/stages/pretrain.hpp"
 #include "driver/stages/rl.hpp"
-#include "driver/core/run_lock.hpp"
 #include "tests/faults/fault_util.hpp"
 #include "tests/faults/stages.hpp"
 
@@ -96,6 +98,52 @@ TEST_F(SameFolder, LockOfAKilledDriverIsTakenOverByTheNextRun) {
   EXPECT_TRUE(same);
   recordFault("driver killed (SIGKILL), its lock left behind (pretrain)", 1, took && same ? 1 : 0,
               same ? 0 : 1);
+}
+
+// The driver killed (SIGKILL) at five moments of a pretraining run, chosen by its own progress
+// (the loss.jsonl line count, not a sleep): before the first checkpoint, as a checkpoint is being
+// written (each one follows the log line of its step), between checkpoints, and near the end.
+// Each resume (--resume when a checkpoint exists, else a fresh start) must end with the
+// undisturbed run's loss.jsonl and encoder.json byte for byte.
+TEST_F(SameFolder, DriverKilledMidTrainingResumesToTheUndisturbedResult) {
+  // logEvery 5, checkpointEvery 10, 60 steps: line k is step 5 (k - 1); lines 3, 5, 9 are
+  // checkpoint steps.
+  const std::vector<size_t> killAtLines = {2, 3, 6, 9, 12};
+  int runs = 0, survived = 0, lost = 0;
+  for (const size_t line : killAtLines) {
+    SCOPED_TRACE("kill at loss line " + std::to_string(line));
+    const std::string out = dir_.file("killed-" + std::to_string(line));
+    const Launched first = launchDriver(pretrainArgs(out), dir_.file("killed.log"));
+    bool ended = false;
+    const bool reached = waitUntil(
+        [&] {
+          int status = 0;
+          if (::waitpid(first.pid, &status, WNOHANG) == first.pid) return ended = true;
+          return fs::exists(out + "/loss.jsonl") &&
+                 readJsonLines(out + "/loss.jsonl").size() >= line;
+        },
+        120);
+    ASSERT_TRUE(reached && !ended)
+        << "the run ended before the kill point: " << readText(first.output);
+    ::kill(first.pid, SIGKILL);
+    ASSERT_EQ(waitDriver(first), 128 + SIGKILL);
+    std::vector<std::string> args = pretrainArgs(out);
+    const bool checkpoint =
+        fs::exists(out + "/checkpoint.json") || fs::exists(out + "/checkpoint.prev.json");
+    if (checkpoint) args.push_back("--resume");
+    std::cout << "killed after " << readJsonLines(out + "/loss.jsonl").size()
+              << " loss lines (target " << line << "), "
+              << (checkpoint ? "resumed from its checkpoint" : "no checkpoint: started again")
+              << std::endl;
+    const DriverResult next = runDriver(args, dir_.file("resumed.log"));
+    const bool same = next.exitCode == 0 && sameAsReference(out);
+    EXPECT_TRUE(same) << next.exitCode << ": " << next.output;
+    ++runs;
+    survived += same;
+    lost += !same;
+  }
+  recordFault("driver killed (SIGKILL) mid-training at 5 moments, resumed (pretrain)", runs,
+              survived, lost);
 }
 
 class SameRlFolder : public SameFolder {

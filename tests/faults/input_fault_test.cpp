@@ -175,7 +175,7 @@ TEST(ConfigFaults, EveryFieldOutOfRangeNamesFileFieldAndRange) {
       {"perceive", perceiveConfigSchema().helpText(),
        [](const std::string& path) { loadPerceiveConfig(path); }},
   };
-  int runs = 0, survived = 0, fields = 0;
+  int runs = 0, survived = 0, lost = 0, fields = 0;
   for (const ConfigKind& kind : kinds) {
     const std::vector<FieldRow> rows = fieldRows(kind.table);
     EXPECT_GE(rows.size(), 15u) << kind.table;
@@ -185,16 +185,20 @@ TEST(ConfigFaults, EveryFieldOutOfRangeNamesFileFieldAndRange) {
         SCOPED_TRACE(kind.name + " " + row.name + " = " + bad.value.dump());
         const std::string path = dir.file(kind.name + "-" + std::to_string(runs) + ".json");
         writeJson(path, {{row.name, bad.value}});
+        const std::string written = readText(path);
         ++runs;
         const std::string error = errorOf([&] { kind.parse(path); });
         EXPECT_EQ(error, path + ": " + bad.message);
-        survived += error == path + ": " + bad.message;
+        const bool kept = readText(path) == written;  // the user's file is never rewritten
+        EXPECT_TRUE(kept);
+        survived += error == path + ": " + bad.message && kept;
+        lost += !kept;
       }
     }
   }
   std::cout << "config: " << fields << " fields, " << runs << " bad values" << std::endl;
   recordFault("config value outside its range (every rl/pretrain/perceive field)", runs, survived,
-              0);
+              lost);
 }
 
 // The same refusals from cases written out here, with the constraints they stand for stated
@@ -244,22 +248,26 @@ TEST(ConfigFaults, HandWrittenBadValuesAreRefusedWithTheirMessages) {
        "field 'target' = \"agent_y\" is not allowed (one of: obstacle_y, obstacle_velocity, "
        "obstacle_cl, agent_cd_forecast)"},
   };
-  int survived = 0;
+  int survived = 0, lost = 0;
   for (size_t i = 0; i < cases.size(); ++i) {
     const Case& c = cases[i];
     SCOPED_TRACE(c.stage + " " + c.config.dump());
     const std::string path = dir.file("hand-" + std::to_string(i) + ".json");
     writeJson(path, c.config);
+    const std::string written = readText(path);
     const std::string error = errorOf([&] {
       if (c.stage == "rl") rlConfigSchema().load(path, rlPreset("reduced"));
       if (c.stage == "pretrain") loadPretrainConfig(path);
       if (c.stage == "perceive") loadPerceiveConfig(path);
     });
     EXPECT_EQ(error, path + ": " + c.message);
-    survived += error == path + ": " + c.message;
+    const bool kept = readText(path) == written;
+    EXPECT_TRUE(kept);
+    survived += error == path + ": " + c.message && kept;
+    lost += !kept;
   }
   recordFault("config value outside its range (17 hand-written cases)", int(cases.size()), survived,
-              0);
+              lost);
 }
 
 // Through the driver: exit code 1, the message on stderr, and the output folder (with an earlier

@@ -102,6 +102,8 @@ TEST(RunLock, SecondTakerInAnotherProcessIsRefusedNamingTheFirst) {
   TempFolder dir;
   const std::string folder = dir.file("run");
   Holder first = Holder::start(folder);
+  // A file of the first run's: the refused second must leave it as it was (data lost otherwise).
+  writeText(folder + "/results.txt", "the first run's results\n");
   const std::string message = errorOf([&] { RunLock(folder, {"second"}); });
   const std::string expected = folder + " is in use by pid " + std::to_string(first.pid) +
                                " on host " + lockHostName() + " since ";
@@ -119,7 +121,10 @@ TEST(RunLock, SecondTakerInAnotherProcessIsRefusedNamingTheFirst) {
   EXPECT_FALSE(fs::exists(RunLock::lockPath(folder)));
   // Once released the folder is free again.
   EXPECT_EQ(errorOf([&] { RunLock(folder, {"later"}); }), "(no error)");
-  recordFault("second run on a folder in use (other process)", 1, named ? 1 : 0, 0);
+  const bool kept = readText(folder + "/results.txt") == "the first run's results\n";
+  EXPECT_TRUE(kept);
+  recordFault("second run on a folder in use (other process)", 1, named && kept ? 1 : 0,
+              kept ? 0 : 1);
 }
 
 TEST(RunLock, LockOfAKilledHolderIsTakenOverWithAMessage) {
@@ -129,6 +134,8 @@ TEST(RunLock, LockOfAKilledHolderIsTakenOverWithAMessage) {
   const long pid = first.pid;
   first.kill();  // SIGKILL: no destructor, the lock file stays
   ASSERT_TRUE(fs::exists(RunLock::lockPath(folder)));
+  writeText(folder + "/checkpoint.json", "{\"step\": 10}");  // what the killed run left
+
   EXPECT_FALSE(RunLock::holder(folder).has_value());  // stale
   std::ostringstream messages;
   bool taken = false;
@@ -144,7 +151,9 @@ TEST(RunLock, LockOfAKilledHolderIsTakenOverWithAMessage) {
   EXPECT_TRUE(taken);
   EXPECT_TRUE(told) << messages.str();
   EXPECT_FALSE(fs::exists(RunLock::lockPath(folder)));
-  recordFault("stale lock of a killed run", 1, taken && told ? 1 : 0, 0);
+  const bool kept = readText(folder + "/checkpoint.json") == "{\"step\": 10}";
+  EXPECT_TRUE(kept) << "taking the lock over must not touch the killed run's files";
+  recordFault("stale lock of a killed run", 1, taken && told && kept ? 1 : 0, kept ? 0 : 1);
 }
 
 // A lock written by hand: a reused pid (ours, with another start time), a rebooted host, another
@@ -251,10 +260,14 @@ TEST(RunLock, SubFoldersOfOneOutputFolderAreIndependent) {
   TempFolder dir;
   // Two rl runs in one OUT: OUT/pretrained-seed0 and OUT/baseline-seed0.
   Holder first = Holder::start(dir.file("out/pretrained-seed0"));
+  writeText(dir.file("out/pretrained-seed0/log.jsonl"), "{\"episode\": 1}\n");
   bool ok = errorOf([&] { RunLock(dir.file("out/baseline-seed0"), {"second"}); }) == "(no error)";
   EXPECT_TRUE(ok);
   EXPECT_EQ(first.finish(), 0);
-  recordFault("two runs on different sub-runs of one output folder", 1, ok ? 1 : 0, 0);
+  const bool kept = readText(dir.file("out/pretrained-seed0/log.jsonl")) == "{\"episode\": 1}\n";
+  EXPECT_TRUE(kept);
+  recordFault("two runs on different sub-runs of one output folder", 1, ok && kept ? 1 : 0,
+              kept ? 0 : 1);
 }
 
 TEST(RunLock, WaitForTakesTheFolderOnceItIsFree) {

@@ -19,8 +19,8 @@
 #include <vector>
 
 #include "driver/core/dataset.hpp"
-#include "driver/stages/dataset_runner.hpp"
 #include "driver/core/process.hpp"
+#include "driver/stages/dataset_runner.hpp"
 #include "driver/stages/training_data.hpp"
 #include "learning/state_dict.h"
 
@@ -139,14 +139,15 @@ TEST_F(TinyDataSets, EverySetHasItsShapeTimingAndPhysicalForces) {
       ASSERT_LE(std::abs(d.obstacleY[i]), 1.0) << "t = " << d.time[i];
     }
     EXPECT_NEAR(d.agentY[0], 0.0, 1e-12);
-    // Broad bands (a cylinder at Re 100 after the impulsive start has Cd ~1.3-1.5; the agent in
-    // the obstacle's wake less: 0.8-0.9 in the reduced sets): a sign, scale or coefficient
-    // reference error lands far outside them.
+    // The tiny sets cover t 1-11 after the impulsive start, before the wake shields the agent
+    // (0.8-0.9 in the developed reduced sets): measured agent 1.14-1.37, obstacle 1.38-1.61.
+    // A sign, scale or coefficient-reference error lands outside these bands; the developed
+    // flow's physics is pinned by Shedding.ThreePeriodsFromTheDevelopedStateMatchTheLongRun.
     const double agentCd = meanOf(d.agentCd), obstacleCd = meanOf(d.obstacleCd);
-    EXPECT_GT(agentCd, 0.2);
-    EXPECT_LT(agentCd, 2.5);
-    EXPECT_GT(obstacleCd, 0.8);
-    EXPECT_LT(obstacleCd, 2.5);
+    EXPECT_GT(agentCd, 0.9);
+    EXPECT_LT(agentCd, 1.7);
+    EXPECT_GT(obstacleCd, 1.1);
+    EXPECT_LT(obstacleCd, 1.9);
     std::cout << set << ": " << n << " samples, t " << d.time.front() << "-" << d.time.back()
               << ", mean Cd agent " << agentCd << ", obstacle " << obstacleCd << ", obstacle y "
               << *std::min_element(d.obstacleY.begin(), d.obstacleY.end()) << ".."

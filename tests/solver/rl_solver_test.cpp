@@ -79,8 +79,10 @@ TEST(RlTiny, SolverCrashRedoAndKilledDriverResumeGiveTheUninterruptedCurve) {
   EXPECT_TRUE(fs::exists(whole / run / "policy.json"));
   for (const json& line : readJsonLines((whole / run / "log.jsonl").string())) {
     const double cd = line.at("mean_cd").get<double>();
-    EXPECT_GT(cd, 0.05) << line.dump();  // the agent in the obstacle's wake at Re 100
-    EXPECT_LT(cd, 2.0) << line.dump();
+    // t 2-6 after the impulsive start, the wake not yet shielding the agent: measured 1.42 and
+    // 1.29 (the developed flow's physics: the Shedding test).
+    EXPECT_GT(cd, 1.0) << line.dump();
+    EXPECT_LT(cd, 1.8) << line.dump();
     EXPECT_EQ(line.at("actions").size(), 2u);
     for (const json& a : line.at("actions"))  // every move crosses the centreline
       EXPECT_LE(a.at("y_from").get<double>() * a.at("y_target").get<double>(), 0.0);

@@ -28,8 +28,8 @@ run "$N" "$OUT/envs$N"
 import json, sys
 out, n, episodes = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 def stats(folder):
-    s = json.load(open(f"{out}/{folder}/summary.json"))["this_invocation"]
-    return episodes / s["wall_s"] * 3600, s["learner_share"]
+    s = json.load(open(f"{out}/{folder}/summary.json"))["thisInvocation"]
+    return episodes / s["wallSeconds"] * 3600, s["learnerShare"]
 t1, l1 = stats("envs1")
 tn, ln = stats(f"envs{n}")
 print(f"episodes per wall hour: envs 1 {t1:.1f}, envs {n} {tn:.1f}; ratio {tn / t1:.2f}")

@@ -24,6 +24,8 @@ import h5py
 import numpy as np
 from scipy import stats
 
+from rl_table import current_keys  # summary.json of older rl runs read with today's keys
+
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data"
 PAGE = ROOT / "docs" / "results.md"
@@ -449,19 +451,19 @@ def rl_section(page):
     summary_path = folder / "summary.json"
     if not summary_path.exists():
         return
-    summary = read_json(summary_path)
+    summary = current_keys(read_json(summary_path))
     runs = sorted((run for e in summary["encoders"].values() for run in e["runs"]),
                   key=lambda r: r["dir"])
     logs = {r["dir"]: read_jsonl(folder / r["dir"] / "log.jsonl") for r in runs}
     # "The first / last K episodes": a fifth of the longest run, as tools/rl_table.py does.
-    k = max(1, max(len(r["mean_cd"]) for r in runs) // 5)
+    k = max(1, max(len(r["meanCd"]) for r in runs) // 5)
 
     def stray(lines):
         return np.mean([abs(a["y_target"]) for line in lines for a in line["actions"]])
 
     rows, per_run = [], {}
     for r in runs:
-        cd, lines = r["mean_cd"], logs[r["dir"]]
+        cd, lines = r["meanCd"], logs[r["dir"]]
         share = sum(x.get("learner_s", 0.0) for x in lines) / sum(x["wall_s"] for x in lines)
         per_run[r["dir"]] = {"encoder": lines[0]["encoder"], "first": np.mean(cd[:k]),
                              "last": np.mean(cd[-k:]), "all": np.mean(cd),

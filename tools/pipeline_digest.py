@@ -22,7 +22,8 @@ import h5py
 # a pattern would also drop outputs such as update_rng or the Adam betas.
 VOLATILE_KEYS = {
     "checksum", "commandLine", "createdUtc", "eigenVersion", "etaSeconds", "evaluationSeconds",
-    "git", "hdf5Version", "hostname", "learner_s", "learner_seconds", "learner_share",
+    "git", "hdf5Version", "hostname", "learnerSeconds", "learnerShare", "learner_s",
+    "learner_seconds", "learner_share",
     "openfoamVersion", "perceptfoamVersion", "revision", "stepsPerSecond", "trainingSeconds",
     "validationSeconds", "version", "wallSeconds", "wallSecondsPerUnit", "wall_s", "wall_seconds",
     "windowsPerSecond",

@@ -6,7 +6,7 @@ log.jsonl:
 
 One Markdown row per run of summary.json, then one per encoder over its seeds: episodes done;
 mean agent Cd over the first K, the last K and all episodes, K being the summary's
-`last_episodes` (a fifth of the episodes of the invocation that wrote it); the lowest episode;
+`lastEpisodes` (a fifth of the episodes of the invocation that wrote it); the lowest episode;
 the mean |y_target| of the first and the last K episodes' moves (how far the agent strays from
 the centreline, into the obstacle's shielding wake or out of it); wall time, simulated units
 and the learner's share of the wall time (sum of learner_s over sum of wall_s). The encoder rows
@@ -14,7 +14,7 @@ give mean +- sample std over runs (random motion: the mean of all its episodes i
 Last, every move of every run binned by |y_target|: the drag landscape the agents learn on.
 
 Where each number comes from: the driver already computes per run the learning curve
-(`mean_cd`), the last-K and all-episode means, and per encoder the mean and std of the last-K
+(`meanCd`), the last-K and all-episode means, and per encoder the mean and std of the last-K
 means; they are read from summary.json, not computed again. What it does not hold (the first-K
 mean and the lowest episode, taken from its learning curve; the moves, wall and learner times,
 read from log.jsonl) is computed here. Standard library only.
@@ -48,12 +48,32 @@ def finite_or_none(x):
     return x
 
 
+# summary.json's keys before they followed the naming rule of docs/formats.md (camelCase): the
+# files of runs made by older binaries (the reduced runs, a campaign's frozen binaries) read the same.
+OLD_SUMMARY_KEYS = {"mean_cd": "meanCd", "first_episode_cd": "firstEpisodeCd",
+                    "last_episodes_cd": "lastEpisodesCd", "all_episodes_cd": "allEpisodesCd",
+                    "last_episodes_cd_mean": "lastEpisodesCdMean",
+                    "last_episodes_cd_std": "lastEpisodesCdStd", "last_episodes": "lastEpisodes",
+                    "this_invocation": "thisInvocation", "wall_s": "wallSeconds",
+                    "learner_s": "learnerSeconds", "learner_share": "learnerShare"}
+
+
+def current_keys(value):
+    """A summary (or part of one) with its old keys renamed; the config's are left alone."""
+    if isinstance(value, dict):
+        return {OLD_SUMMARY_KEYS.get(k, k): (v if k == "config" else current_keys(v))
+                for k, v in value.items()}
+    if isinstance(value, list):
+        return [current_keys(v) for v in value]
+    return value
+
+
 def read_summary(out):
     path = os.path.join(out, "summary.json")
     if not os.path.isfile(path):
         sys.exit(f"{path}: no such file (`driver rl --out {out}` writes it when its runs end)")
     with open(path) as f:
-        return json.load(f)
+        return current_keys(json.load(f))
 
 
 def read_log(out, run):
@@ -69,7 +89,7 @@ def read_log(out, run):
         print(f"rl_table: {path} has {len(lines)} episodes, summary.json {run['episodes']}: "
               f"the table shows the first {run['episodes']}", file=sys.stderr)
         lines = lines[:run["episodes"]]
-    if [line["mean_cd"] for line in lines] != run["mean_cd"]:
+    if [line["mean_cd"] for line in lines] != run["meanCd"]:
         sys.exit(f"{path}: its mean_cd differ from those of {out}/summary.json "
                  f"(is the summary of another invocation?)")
     return lines
@@ -78,7 +98,7 @@ def read_log(out, run):
 def run_row(encoder, run, lines, tail):
     """One run's row: the summary's numbers, those computed from its learning curve and from its
     log."""
-    cd = run["mean_cd"]
+    cd = run["meanCd"]
     k = min(tail, len(cd))  # as the driver does for a run shorter than the tail
 
     def stray(episodes):
@@ -92,8 +112,8 @@ def run_row(encoder, run, lines, tail):
         "seed": run["seed"],
         "episodes": run["episodes"],
         "first": mean(cd[:k]),
-        "last": run["last_episodes_cd"],
-        "all": run["all_episodes_cd"],
+        "last": run["lastEpisodesCd"],
+        "all": run["allEpisodesCd"],
         "min": min(cd),
         "first_abs_y_target": stray(lines[:k]),
         "last_abs_y_target": stray(lines[-k:]),
@@ -106,10 +126,10 @@ def run_row(encoder, run, lines, tail):
 def encoder_row(summary_of_encoder, rows):
     """{first, last, all: (mean, std) over the encoder's runs}. The last-K pair is the driver's;
     its std of a single run is 0 there, shown here as no spread, like the other two."""
-    last_std = summary_of_encoder["last_episodes_cd_std"] if len(rows) > 1 else float("nan")
+    last_std = summary_of_encoder["lastEpisodesCdStd"] if len(rows) > 1 else float("nan")
     return {
         "first": (mean([r["first"] for r in rows]), spread([r["first"] for r in rows])),
-        "last": (summary_of_encoder["last_episodes_cd_mean"], last_std),
+        "last": (summary_of_encoder["lastEpisodesCdMean"], last_std),
         "all": (mean([r["all"] for r in rows]), spread([r["all"] for r in rows])),
     }
 
@@ -125,9 +145,9 @@ def main():
     encoders = summary["encoders"]
     if not encoders:
         sys.exit(f"{a.out}/summary.json: no runs")
-    tails = {e["last_episodes"] for e in encoders.values()}
+    tails = {e["lastEpisodes"] for e in encoders.values()}
     if len(tails) != 1:
-        sys.exit(f"{a.out}/summary.json: encoders with different last_episodes {sorted(tails)}")
+        sys.exit(f"{a.out}/summary.json: encoders with different lastEpisodes {sorted(tails)}")
     tail = tails.pop()
     listed = {run["dir"] for e in encoders.values() for run in e["runs"]}
     for d in sorted(os.listdir(a.out)):

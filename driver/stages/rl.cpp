@@ -129,30 +129,30 @@ RlResult runRl(const RlOptions& options) {
     e["runs"].push_back({{"dir", entry.path().filename().string()},
                          {"seed", lines.front().at("seed")},
                          {"episodes", cd.size()},
-                         {"mean_cd", cd},
-                         {"first_episode_cd", cd.front()},
-                         {"last_episodes_cd", last},
-                         {"all_episodes_cd", all}});
+                         {"meanCd", cd},
+                         {"firstEpisodeCd", cd.front()},
+                         {"lastEpisodesCd", last},
+                         {"allEpisodesCd", all}});
   }
   for (auto& [encoder, e] : byEncoder.items()) {
     std::vector<double> v;
-    for (const json& run : e["runs"]) v.push_back(run["last_episodes_cd"].get<double>());
-    e["last_episodes_cd_mean"] = meanOf(v);
-    e["last_episodes_cd_std"] = spreadOf(v);
-    e["last_episodes"] = tail;
+    for (const json& run : e["runs"]) v.push_back(run["lastEpisodesCd"].get<double>());
+    e["lastEpisodesCdMean"] = meanOf(v);
+    e["lastEpisodesCdStd"] = spreadOf(v);
+    e["lastEpisodes"] = tail;
   }
   result.summary = {{"config", config.toJson()},
                     {"encoders", byEncoder},
-                    {"this_invocation",
-                     {{"wall_s", wall},
-                      {"learner_s", learner},
-                      {"learner_share", wall > 0 ? learner / wall : 0.0},
+                    {"thisInvocation",
+                     {{"wallSeconds", wall},
+                      {"learnerSeconds", learner},
+                      {"learnerShare", wall > 0 ? learner / wall : 0.0},
                       {"envs", options.envs}}}};
   writeJsonAtomically((fs::path(options.out) / "summary.json").string(), result.summary);
   for (auto& [encoder, e] : byEncoder.items())
     progress << "rl: " << encoder << ": mean Cd over the last " << tail << " episodes "
-             << e["last_episodes_cd_mean"].get<double>() << " +- "
-             << e["last_episodes_cd_std"].get<double>() << " (" << e["runs"].size() << " runs)"
+             << e["lastEpisodesCdMean"].get<double>() << " +- "
+             << e["lastEpisodesCdStd"].get<double>() << " (" << e["runs"].size() << " runs)"
              << std::endl;
   progress << "rl: learner share of the wall time " << (wall > 0 ? 100 * learner / wall : 0) << "%"
            << std::endl;

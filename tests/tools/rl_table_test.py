@@ -1,9 +1,10 @@
 #!/usr/bin/python3
 """tools/rl_table.py on a fabricated `driver rl` output folder whose answers are known by hand:
-summary.json (as runRl in driver/stages/rl.cpp writes it, last_episodes 2) over three runs of
+summary.json (as runRl in driver/stages/rl.cpp writes it, lastEpisodes 2) over three runs of
 four episodes, and their log.jsonl. baseline-seed1's log has a fifth episode the summary does
 not hold yet (the table must leave it out) and stationary-seed0 is not in the summary at all.
-Also: no summary.json, and a log whose learning curve differs from the summary's, both refused."""
+The same summary with the keys older binaries wrote (snake_case) gives the same table. Also: no
+summary.json, and a log whose learning curve differs from the summary's, both refused."""
 import json
 import math
 import os
@@ -36,26 +37,44 @@ def write_log(out, run, curve, targets):
 
 def summary_run(run, curve, tail):
     return {"dir": run, "seed": int(run.split("-seed")[1]), "episodes": len(curve),
-            "mean_cd": curve, "first_episode_cd": curve[0],
-            "last_episodes_cd": sum(curve[-tail:]) / tail,
-            "all_episodes_cd": sum(curve) / len(curve)}
+            "meanCd": curve, "firstEpisodeCd": curve[0],
+            "lastEpisodesCd": sum(curve[-tail:]) / tail,
+            "allEpisodesCd": sum(curve) / len(curve)}
 
 
-def write_summary(out, tail):
+# The keys of summary.json before the naming rule (driver binaries before session 16).
+OLD_KEYS = {"meanCd": "mean_cd", "firstEpisodeCd": "first_episode_cd",
+            "lastEpisodesCd": "last_episodes_cd", "allEpisodesCd": "all_episodes_cd",
+            "lastEpisodesCdMean": "last_episodes_cd_mean",
+            "lastEpisodesCdStd": "last_episodes_cd_std", "lastEpisodes": "last_episodes",
+            "thisInvocation": "this_invocation", "wallSeconds": "wall_s",
+            "learnerSeconds": "learner_s"}
+
+
+def old_keys(value):
+    if isinstance(value, dict):
+        return {OLD_KEYS.get(k, k): old_keys(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [old_keys(v) for v in value]
+    return value
+
+
+def write_summary(out, tail, old=False):
     encoders = {}
     for run, curve in CURVES.items():
         encoders.setdefault(run.split("-seed")[0], {"runs": []})["runs"].append(
             summary_run(run, curve, tail))
     for e in encoders.values():
-        last = [r["last_episodes_cd"] for r in e["runs"]]
+        last = [r["lastEpisodesCd"] for r in e["runs"]]
         m = sum(last) / len(last)
-        e["last_episodes_cd_mean"] = m
-        e["last_episodes_cd_std"] = (math.sqrt(sum((x - m) ** 2 for x in last) / (len(last) - 1))
-                                     if len(last) > 1 else 0.0)  # the driver's spreadOf
-        e["last_episodes"] = tail
+        e["lastEpisodesCdMean"] = m
+        e["lastEpisodesCdStd"] = (math.sqrt(sum((x - m) ** 2 for x in last) / (len(last) - 1))
+                                  if len(last) > 1 else 0.0)  # the driver's spreadOf
+        e["lastEpisodes"] = tail
+    summary = {"config": {"episodes": 10}, "encoders": encoders,
+               "thisInvocation": {"wallSeconds": 720.0, "learnerSeconds": 72.0}}
     with open(os.path.join(out, "summary.json"), "w") as f:
-        json.dump({"config": {"episodes": 10}, "encoders": encoders,
-                   "this_invocation": {"wall_s": 720.0, "learner_s": 72.0}}, f)
+        json.dump(old_keys(summary) if old else summary, f)
 
 
 def run(*args):
@@ -114,6 +133,11 @@ with tempfile.TemporaryDirectory() as tmp:
     check([b["moves"] for b in bins] == [6, 3, 3, 3, 9], bins)
     # |y| 0.8-1.0: episode 3's two moves and episode 4's first of each run.
     check(near(bins[4]["mean_cd"], (0.8 + 0.8 + 0.7 + 0.6 * 3 + 1.0 * 3) / 9), bins[4])
+
+    # A summary of an older binary (snake_case keys) reads the same.
+    write_summary(out, tail=2, old=True)
+    again = run(out)
+    check(again.returncode == 0 and again.stdout == result.stdout, again.stderr)
 
     # A learning curve that is not the summary's is refused.
     os.remove(os.path.join(out, "random-seed0", "log.jsonl"))

@@ -407,31 +407,6 @@ ValidationReport assembleReport(const std::vector<std::string>& names,
   return report;
 }
 
-// validation.md, validation.json, manifest.json and (options.plots) the figures.
-void writeValidationOutputs(const ValidationReport& report, const ValidationOptions& options) {
-  const fs::path mdFile = options.outDir / "validation.md";
-  std::ofstream(mdFile) << "# PerceptFoam solver validation (docs/paper.md section 8)\n\n"
-                        << validationTableMarkdown(report);
-  writeJsonAtomically((options.outDir / "validation.json").string(), validationTableJson(report));
-  writeJsonAtomically((options.outDir / "manifest.json").string(), report.manifest);
-  std::cerr << "validate: wrote " << mdFile.string() << " and validation.json" << std::endl;
-
-  if (options.plots) {
-    const std::string script = std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/plot_validation.py";
-    const std::string log = (options.outDir / "plot.log").string();
-    ChildProcess plot =
-        ChildProcess::start({"/usr/bin/python3", script, options.outDir.string()}, "", {}, log);
-    const std::optional<ProcessStatus> status = plot.waitFor(600);
-    if (!status || !status->succeeded()) {
-      std::cerr << "validate: warning: " << script << " failed; figures missing (see " << log
-                << "):\n"
-                << tailOfFile(log, 10) << std::endl;
-    } else {
-      std::cerr << "validate: figures in " << (options.outDir / "figures").string() << std::endl;
-    }
-  }
-}
-
 }  // namespace
 
 ValidationReport runValidation(const ValidationOptions& options) {

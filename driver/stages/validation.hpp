@@ -115,6 +115,9 @@ struct ValidationOptions {
   bool plots = true;  // run tools/plot_validation.py
   std::vector<std::string> commandLine;
 };
+// OUT/validation.md, validation.json, manifest.json and (options.plots) the figures
+// (tools/plot_validation.py, its log in OUT/plot.log).
+void writeValidationOutputs(const ValidationReport& report, const ValidationOptions& options);
 
 // The case config of one validation run (what `gen-case` gets): preset, geometry, Re, the suite's
 // duration, its restart interval and, when set, its Courant limit.

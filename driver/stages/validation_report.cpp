@@ -1,8 +1,14 @@
-// The validation report: the reference values of each case, and the table as Markdown and JSON.
+// The validation report: the reference values of each case, the table as Markdown and JSON, and
+// the files and figures of a run.
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <iostream>
 #include <limits>
 
+#include "driver/core/file_util.hpp"
+#include "driver/core/manifest.hpp"
+#include "driver/core/process.hpp"
 #include "driver/stages/validation.hpp"
 
 namespace perceptfoam {
@@ -166,6 +172,31 @@ nlohmann::json validationTableJson(const ValidationReport& report) {
                            {"relativeDifferenceCl", finiteJson(v.relativeDifferenceCl())}};
   }
   return json;
+}
+
+void writeValidationOutputs(const ValidationReport& report, const ValidationOptions& options) {
+  namespace fs = std::filesystem;
+  const fs::path mdFile = options.outDir / "validation.md";
+  std::ofstream(mdFile) << "# PerceptFoam solver validation (docs/paper.md section 8)\n\n"
+                        << validationTableMarkdown(report);
+  writeJsonAtomically((options.outDir / "validation.json").string(), validationTableJson(report));
+  writeJsonAtomically((options.outDir / "manifest.json").string(), report.manifest);
+  std::cerr << "validate: wrote " << mdFile.string() << " and validation.json" << std::endl;
+
+  if (options.plots) {
+    const std::string script = std::string(PERCEPTFOAM_SOURCE_DIR) + "/tools/plot_validation.py";
+    const std::string log = (options.outDir / "plot.log").string();
+    ChildProcess plot =
+        ChildProcess::start({"/usr/bin/python3", script, options.outDir.string()}, "", {}, log);
+    const std::optional<ProcessStatus> status = plot.waitFor(600);
+    if (!status || !status->succeeded()) {
+      std::cerr << "validate: warning: " << script << " failed; figures missing (see " << log
+                << "):\n"
+                << tailOfFile(log, 10) << std::endl;
+    } else {
+      std::cerr << "validate: figures in " << (options.outDir / "figures").string() << std::endl;
+    }
+  }
 }
 
 }  // namespace perceptfoam

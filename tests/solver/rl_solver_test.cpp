@@ -25,6 +25,7 @@ namespace perceptfoam {
 namespace {
 
 using testing::solverIn;
+using testing::waitUntil;
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -39,16 +40,6 @@ ChildProcess startRl(const fs::path& out, const std::string& extra) {
 }
 
 size_t lines(const fs::path& file) { return readJsonLines(file.string()).size(); }
-
-template <typename Predicate>
-void waitUntil(Predicate done, double seconds, const std::string& what) {
-  const auto start = Clock::now();
-  while (!done()) {
-    ASSERT_LT(std::chrono::duration<double>(Clock::now() - start).count(), seconds)
-        << "timed out waiting for " << what;
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-}
 
 // A PNG with a real plot in it: more than 20 kB and pixel values spread over the range.
 void expectARealPicture(const fs::path& png) {

@@ -239,11 +239,8 @@ TEST(TwoCylinderRun, ResumeAfterKillContinuesWithoutGapOrDuplicate) {
   driver.waitFor(-1);
   // The solver dies with the driver (its parent-death signal): nothing writes into the case now.
   // Waited for as an event (the process gone), with a generous limit, not a fixed sleep.
-  const auto orphanDeadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-  while (testing::solverIn(caseDir)) {
-    ASSERT_LT(std::chrono::steady_clock::now(), orphanDeadline) << "an orphan solver runs on";
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  testing::waitUntil([&] { return !testing::solverIn(caseDir); }, 60,
+                     "the killed driver's solver to end (an orphan solver runs on)");
   EXPECT_NEAR(latestWrittenTime(caseDir), 1.0, 1e-12);
 
   simulateCase(caseDir, {});
@@ -497,11 +494,8 @@ TEST(Coupling, SolverWaitingForACommandThatNeverComesTimesOut) {
   environment.step({0.2, 0.5});
   // No next command: after commandTimeout (2 wall s) the solver gives up and exits. Waited for as
   // that event, with a generous limit.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (testing::solverIn(caseDir)) {
-    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "the solver did not time out";
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  testing::waitUntil([&] { return !testing::solverIn(caseDir); }, 120,
+                     "the solver to give up (commandTimeout)");
   try {
     environment.step({0.0, 0.5});
     FAIL() << "the solver did not time out";

@@ -4,13 +4,15 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <optional>
 #include <string>
+#include <thread>
 
-#include "driver/fluid/case_writer.hpp"
 #include "driver/fluid/case_config.hpp"
+#include "driver/fluid/case_writer.hpp"
 
 namespace perceptfoam::testing {
 
@@ -49,6 +51,19 @@ inline std::optional<int> solverIn(const std::filesystem::path& caseDir) {
     if (!error && fs::equivalent(cwd, caseDir, error)) return std::stoi(name);
   }
   return std::nullopt;
+}
+
+// Polls `done` every 100 ms; fails the test (naming `what`) when `seconds` pass first. Waits are
+// for events (a process gone, a file grown), with limits a loaded machine meets.
+template <typename Predicate>
+void waitUntil(Predicate done, double seconds, const std::string& what) {
+  const auto start = std::chrono::steady_clock::now();
+  while (!done()) {
+    ASSERT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
+              seconds)
+        << "timed out waiting for " << what;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
 }
 
 }  // namespace perceptfoam::testing

@@ -139,8 +139,8 @@ TEST(Validation, ShortSingleAndOscillatingCylinderRunsGiveATable) {
 // of the validation case's config), about three periods, against the long validation run of the
 // same mesh (data/validation/small/cylinder100, 11 periods over t 75-150): t 101-124. Bands: St 1%,
 // mean Cd 0.5%, Cl amplitude 2%, where the restart measured -0.02%, -0.007% and -0.05%. A missing
-// viscous force (Cd a fifth to a quarter low), a wrong force normalisation, the medium mesh's
-// shedding (St +7%) or a time step that changed it would fail them.
+// viscous force (14-22% of the drag, TwoCylinderRun.TapPressuresIntegrateToOpenFoamsPressureForce),
+// a wrong normalisation, the medium mesh's shedding (St +7%) or a changed time step fails them.
 TEST(Shedding, ThreePeriodsFromTheDevelopedStateMatchTheLongRun) {
   const fs::path source = PERCEPTFOAM_SOURCE_DIR;
   const fs::path longRun = source / "data/validation/small/cylinder100";

@@ -18,8 +18,8 @@
 #   perception-paper tools/perception_study.py on data/paper/ (issue 23): pretraining 5 seeds x
 #                    h in {1, 10}, then fine-tuning 3 protocols x 3 label budgets x 5 seeds, 2 jobs;
 #                    `pack` keeps the study folder without the fine-tuned weights
-#   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the horizon-10
-#                    encoder) and baseline, 5 seeds each, one process per core; then the random
+#   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the encoder the
+#                    perception study selects, data/pretrained/paper-selected) and baseline, 5 seeds each, one process per core; then the random
 #                    (3 seeds) and stationary references over the same developed flow.
 #                    ARMS=references runs only the references (one core), ARMS=learners only the
 #                    learners; `pack` keeps runs/rl-paperSmall/out (tools/pack_run_folder.sh)
@@ -53,7 +53,14 @@ command_of() {
       local tool="/usr/bin/python3 $root/tools/perception_study.py"
       echo "$tool plan $runs/study && $tool run $runs/study --driver $bin/driver --jobs 2" ;;
     rl-paperSmall)
+      # The learners take the encoder the perception study selects on validation
+      # (perception_study.py select, docs/perception-study.md); the references started with the
+      # reduced horizon-10 file (only its input standardisation reaches them) and keep it.
       weights=${WEIGHTS:-$root/data/pretrained/reduced-h10/encoder.json}
+      if [ "${ARMS:-all}" != references ] && [ -z "${WEIGHTS:-}" ]; then
+        weights=$root/data/pretrained/paper-selected/encoder.json
+        [ -f "$weights" ] || { echo "campaign: $weights is missing: run tools/perception_study.py select runs/perception-paper/study --copy-to data/pretrained/paper-selected (or give WEIGHTS=FILE)" >&2; exit 1; }
+      fi
       rl="$bin/driver rl --preset paperSmall --out $runs/out --weights $weights --resume --no-plot"
       case "${ARMS:-all}" in
         # The references need no encoder: one core, one after the other, while the other works.

@@ -6,6 +6,7 @@
                                 run (or resume) every job of the plan, `jobs` at a time
     perception_study.py status  STUDY                      jobs done, running, left
     perception_study.py analyse STUDY --out DIR            statistics, figures, DIR/summary.json
+    perception_study.py select  STUDY --copy-to DIR        the encoder the RL campaign takes
 
 The protocol is fixed in study.json before any result exists (the defaults below are the paper-scale
 study; tests pass a tiny plan):
@@ -20,12 +21,17 @@ study; tests pass a tiny plan):
   - statistics per (h, protocol, budget) cell: per seed d_k = log(baseline_k / pretrained_k);
     ratio = exp(mean d) with a 95% t interval; paired t test (= one-sample t on d) and Wilcoxon
     signed-rank (exact), two-sided; Holm's correction over the cells of the primary endpoint.
+  - the RL campaign's encoder (issue 22 item 5), a rule fixed with the protocol: the paper's
+    fine-tuning (protocol `full`, the largest label budget, the first target); the horizon whose
+    mean validation MSE over the seeds is lowest, then that horizon's seed with the lowest
+    validation MSE. Validation only: the test sets play no part in it.
 A plan may add "targets" (perceive config overrides per perception target, issue 26: each in
 perceive/<target>/) and "pretrained_from" (another study folder whose pretrain/ encoders it uses).
 A job is done when its summary.json exists; pretraining resumes from its checkpoint, an
 unfinished perceive run starts again. SIGTERM stops the running jobs (resume with `run`).
 """
 import argparse
+import hashlib
 import itertools
 import json
 import math
@@ -231,6 +237,43 @@ def status(args):
         log = Path(j["folder"]) / "driver.log"
         last = log.read_text().strip().splitlines()[-1:] if log.exists() else []
         print(f"  {j['name']}: {last[0][:150] if last else '(no output yet)'}")
+    return 0
+
+
+def select(args):
+    """The rule in the module's docstring: STUDY's encoder for RL, copied to DIR/encoder.json with
+    DIR/selection.json (the rule, every candidate's validation MSE, the choice, its checksum)."""
+    study = Path(args.study)
+    plan = load_plan(study)
+    protocol, units = "full", max(plan["label_units"])
+    target = next(iter(targets_of(plan)))
+    validation = {}  # h -> seed -> validation MSE at the selected step
+    for seed in plan["seeds"]:
+        s = perceive_dir(study, protocol, units, seed, target, plan) / "summary.json"
+        if not s.exists():
+            sys.exit(f"perception_study: {s} is missing: the selection needs every seed of "
+                     f"protocol {protocol} at {units:g} units (run the study on)")
+        agents = json.loads(s.read_text())["agents"]
+        for h in plan["horizons"]:
+            validation.setdefault(h, {})[seed] = agents[f"h{h}"]["seeds"][0]["selectedValidationMse"]
+    means = {h: sum(v.values()) / len(v) for h, v in validation.items()}
+    horizon = min(means, key=means.get)
+    seed = min(validation[horizon], key=validation[horizon].get)
+    source = pretrain_dir(study, horizon, seed, plan) / "encoder.json"
+    out = Path(args.copy_to)
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(source, out / "encoder.json")
+    digest = hashlib.sha256((out / "encoder.json").read_bytes()).hexdigest()
+    selection = {
+        "rule": f"protocol {protocol}, {units:g} label units, target {target}: the horizon of "
+                "lowest mean validation MSE over the seeds, then its seed of lowest validation MSE",
+        "validationMse": {f"h{h}": {str(k): v for k, v in seeds.items()}
+                          for h, seeds in validation.items()},
+        "meanValidationMse": {f"h{h}": m for h, m in means.items()},
+        "horizon": horizon, "seed": seed, "source": str(source), "sha256": digest}
+    (out / "selection.json").write_text(json.dumps(selection, indent=1) + "\n")
+    print(f"selected h = {horizon} seed {seed} (mean validation MSE "
+          + ", ".join(f"h{h} {m:.5g}" for h, m in means.items()) + f"): {out / 'encoder.json'}")
     return 0
 
 
@@ -471,6 +514,10 @@ def main():
     p.add_argument("--out", required=True)
     p.add_argument("--no-plot", action="store_true")
     p.set_defaults(func=analyse)
+    p = sub.add_parser("select")
+    p.add_argument("study")
+    p.add_argument("--copy-to", required=True, help="DIR for encoder.json and selection.json")
+    p.set_defaults(func=select)
     args = parser.parse_args()
     return args.func(args)
 

@@ -118,6 +118,27 @@ with tempfile.TemporaryDirectory() as tmp:
     for png in ("ratio_vs_budget.png", "loss_curves.png", "trajectories.png"):
         check((out / png).exists() and (out / png).stat().st_size > 10000, png)
 
+    # The RL campaign's encoder: the horizon of lowest mean validation MSE (full, 100 units,
+    # the first target), then its seed of lowest validation MSE; recomputed here from the runs.
+    r = run("select", str(folder), "--copy-to", str(Path(tmp) / "selected"))
+    check(r.returncode == 0, f"select: {r.stderr}")
+    val = {h: {k: json.loads((folder / f"perceive/obstacle_y/full_100_seed{k}/summary.json")
+                             .read_text())["agents"][f"h{h}"]["seeds"][0]["selectedValidationMse"]
+               for k in (1, 2)} for h in (1, 3)}
+    best_h = min(val, key=lambda h: sum(val[h].values()))
+    best_k = min(val[best_h], key=val[best_h].get)
+    chosen = json.loads((Path(tmp) / "selected/selection.json").read_text())
+    check((chosen["horizon"], chosen["seed"]) == (best_h, best_k),
+          f"selected {chosen['horizon']}, {chosen['seed']}; expected {best_h}, {best_k} of {val}")
+    check((Path(tmp) / "selected/encoder.json").read_bytes() ==
+          (folder / f"pretrain/h{best_h}_seed{best_k}/encoder.json").read_bytes(),
+          "the selected encoder is a copy of that pretraining run's")
+    # A study without every seed of the deciding cell refuses to select.
+    (folder / "perceive/obstacle_y/full_100_seed2/summary.json").unlink()
+    r = run("select", str(folder), "--copy-to", str(Path(tmp) / "selected2"))
+    check(r.returncode != 0 and "full_100_seed2/summary.json is missing" in r.stderr,
+          f"select on an incomplete study: {r.stderr}")
+
     # A later study on the same data takes this one's encoders instead of pretraining again.
     later = Path(tmp) / "later"
     plan_file.write_text(json.dumps(dict(plan, pretrained_from=str(folder), seeds=[1],

@@ -23,6 +23,11 @@
 #                    (3 seeds) and stationary references over the same developed flow.
 #                    ARMS=references runs only the references (one core), ARMS=learners only the
 #                    learners; `pack` keeps runs/rl-paperSmall/out (tools/pack_run_folder.sh)
+#   rl-lift-paperSmall  issue 26's RL task: lift-fluctuation reduction (tools/plans/rl-lift-
+#                    fluctuation.json: 50 episodes x 10 actions), pretrained (the selected encoder)
+#                    and baseline, 3 seeds each, one process per core, from rl-paperSmall's developed
+#                    flow and frozen binaries; its references are rl-paperSmall's, re-scored
+#                    (tools/rl_campaign.py --metric lift_std --references runs/rl-paperSmall/out)
 #   rl-medium-calibration  the stationary and random references on the medium mesh, ~200 units
 #                    each (tools/plans/rl-medium-*.json), one core
 set -euo pipefail
@@ -70,12 +75,17 @@ command_of() {
         all) echo "$rl --encoder pretrained --repeats 5 & $rl --encoder baseline --repeats 5 & wait; $rl --encoder random --repeats 3 & $rl --encoder stationary --repeats 1 & wait" ;;
         *) echo "campaign: ARMS=${ARMS} (allowed: all, learners, references)" >&2; exit 2 ;;
       esac ;;
+    rl-lift-paperSmall)
+      weights=${WEIGHTS:-$root/data/pretrained/paper-selected/encoder.json}
+      [ -f "$weights" ] || { echo "campaign: $weights is missing: run tools/perception_study.py select runs/perception-paper/study --copy-to data/pretrained/paper-selected (or give WEIGHTS=FILE)" >&2; exit 1; }
+      rl="$bin/driver rl --preset paperSmall --config $root/tools/plans/rl-lift-fluctuation.json --out $runs/out --weights $weights --resume --no-plot"
+      echo "$rl --encoder pretrained --repeats 3 & $rl --encoder baseline --repeats 3 & wait" ;;
     rl-medium-calibration)
       # Issue 22 item 7: the small mesh's level against the medium one, the references only,
       # ~200 units each after a 150-unit developed flow (~550 units at ~25 s/unit: ~4 core-hours).
       rl="$bin/driver rl --preset paperSmall --out $runs/out --resume --no-plot"
       echo "$rl --config $root/tools/plans/rl-medium-stationary.json --encoder stationary && $rl --config $root/tools/plans/rl-medium-random.json --encoder random" ;;
-    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, rl-paperSmall, rl-medium-calibration)" >&2; exit 2 ;;
+    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, rl-paperSmall, rl-lift-paperSmall, rl-medium-calibration)" >&2; exit 2 ;;
   esac
 }
 cases_of() { find "$runs" -mindepth 2 -maxdepth 3 -name perceptfoam.json -printf '%h\n' 2>/dev/null | sort; }
@@ -98,8 +108,7 @@ case "$action" in
     if [ "$name" = perception-paper ] && [ -f "$partial/study.tar.xz" ] && [ ! -d "$runs/study" ]; then
       echo "campaign: unpacking $partial/study.tar.xz"
       tar -xJf "$partial/study.tar.xz" -C "$runs"
-    elif { [ "$name" = rl-paperSmall ] || [ "$name" = rl-medium-calibration ]; } &&
-         [ -d "$partial" ] && [ ! -d "$runs/out" ]; then
+    elif [ "${name#rl-}" != "$name" ] && [ -d "$partial" ] && [ ! -d "$runs/out" ]; then
       for pack in "$partial"/*.tar.xz; do
         [ "$(basename "$pack")" = bin.tar.xz ] && continue
         echo "campaign: unpacking $pack"
@@ -111,6 +120,21 @@ case "$action" in
         echo "campaign: unpacking $pack"
         mkdir -p "$runs/datasets" && tar -xJf "$pack" -C "$runs/datasets"
       done
+    fi
+    if [ "$name" = rl-lift-paperSmall ]; then
+      # The same developed flow and the same binaries as rl-paperSmall, whose references it uses.
+      source_runs="$root/runs/rl-paperSmall" source_partial="$root/data/partial/rl-paperSmall"
+      if [ ! -x "$bin/driver" ]; then
+        if [ -x "$source_runs/bin/driver" ]; then cp -a "$source_runs/bin" "$runs/"
+        else tar -xJf "$source_partial/bin.tar.xz" -C "$runs"; fi
+        echo "campaign: took rl-paperSmall's frozen binaries ($(cat "$bin/REVISION"))"
+      fi
+      if [ ! -f "$runs/out/developed/developed.json" ]; then
+        mkdir -p "$runs/out"
+        if [ -f "$source_runs/out/developed/developed.json" ]; then cp -a "$source_runs/out/developed" "$runs/out/"
+        else tar -xJf "$source_partial/developed.tar.xz" -C "$runs"; fi
+        echo "campaign: took rl-paperSmall's developed flow"
+      fi
     fi
     if [ ! -x "$bin/driver" ]; then
       [ -x build/driver/driver ] || { echo "campaign: build first (tools/test.sh)" >&2; exit 1; }
@@ -160,7 +184,7 @@ case "$action" in
       echo "campaign: packed $runs/study into $partial/study.tar.xz ($(du -h "$partial/study.tar.xz" | cut -f1))"
       exit 0
     fi
-    if [ "$name" = rl-paperSmall ] || [ "$name" = rl-medium-calibration ]; then
+    if [ "${name#rl-}" != "$name" ]; then
       # Run folders whole (checkpoints, logs, snapshots), each case's two latest states.
       tools/pack_run_folder.sh "$runs/out" "$partial"
       exit 0

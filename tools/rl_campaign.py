@@ -2,19 +2,23 @@
 """The RL campaign's result from a `driver rl --out OUT` folder (issue 22): endpoints, references,
 exact permutation tests, the learning-curve figure, and OUT/summary-campaign.json.
 
-    tools/rl_campaign.py OUT [--first 81 --last 100] [--json FILE] [--figure FILE.png]
+    tools/rl_campaign.py OUT [--first 81 --last 100] [--metric cd] [--references DIR]
+                             [--json FILE] [--figure FILE.png]
 
 The endpoint of a run is its time-weighted mean agent Cd over episodes FIRST..LAST (fixed before
 the runs: the paper's last fifth), i.e. the mean over every sample of those episodes (samples
-are evenly spaced in time, so an episode weighs by its duration). References: `stationary` (held
-on the centreline) and `random` (uniform random actions) runs in the same OUT, over the same
-episodes of the same developed flow. Tests (scipy.stats.permutation_test, exact):
+are evenly spaced in time, so an episode weighs by its duration). `--metric` takes instead one of
+the reward parts every action logs (drag, power, station, lift_std: docs/rl.md), weighted by the
+action's duration; the summary's keys end in the metric's name (endpoint_cd, stationary_cd, ...).
+References: `stationary` (held on the centreline) and `random` (uniform random actions) runs in
+the same OUT, or in `--references DIR` (another task's runs from the same developed flow: every
+action's logged parts re-score them under this metric), over the same episodes. Tests (scipy.stats.permutation_test, exact):
   pretrained_vs_baseline   two-sided, difference of the mean endpoints, every split of the
                            pooled runs (C(10, 5) = 252 for 5 + 5)
   <arm>_vs_stationary      two-sided sign-flip test of endpoint - stationary (2^n flips)
   <arm>_vs_random          the same against the mean random endpoint
-The summary holds `runs` (encoder, seed, episodes, actions_per_episode, endpoint_cd),
-`references` (stationary_cd, random_cd), `arms` (mean, std, n per encoder) and `tests` (p).
+The summary holds `runs` (encoder, seed, episodes, actions_per_episode, endpoint_<metric>),
+`references` (stationary_<metric>, random_<metric>), `arms` (mean, std, n per encoder) and `tests` (p).
 """
 import argparse
 import glob
@@ -31,13 +35,27 @@ def read_log(path):
         return [json.loads(line) for line in f if line.strip()]
 
 
-def endpoint(lines, first, last):
-    """Time-weighted mean Cd of episodes first..last (1-based, inclusive)."""
-    chosen = [l for l in lines if first <= l["episode"] <= last]
+METRICS = {"cd": "mean agent Cd", "drag": "mean agent Cd (reward part)",
+           "power": "mean |Cl vy|", "station": "mean (|y| - stationY)^2",
+           "lift_std": "standard deviation of the agent's Cl over a move"}
+
+
+def episode_value(line, metric):
+    """(value, duration) of one episode: its mean Cd, or its actions' `metric` part weighted by
+    each action's duration."""
+    if metric == "cd":
+        return line["mean_cd"], line["t_end"] - line["t_start"]
+    durations = [a["t_end"] - a["t_start"] for a in line["actions"]]
+    parts = [a["reward_parts"][metric] for a in line["actions"]]
+    return sum(p * d for p, d in zip(parts, durations)) / sum(durations), sum(durations)
+
+
+def endpoint(lines, first, last, metric="cd"):
+    """Time-weighted mean of `metric` over episodes first..last (1-based, inclusive)."""
+    chosen = [episode_value(l, metric) for l in lines if first <= l["episode"] <= last]
     if len(chosen) < last - first + 1:
         return None
-    weights = [l["t_end"] - l["t_start"] for l in chosen]
-    return sum(l["mean_cd"] * w for l, w in zip(chosen, weights)) / sum(weights)
+    return sum(v * w for v, w in chosen) / sum(w for _, w in chosen)
 
 
 def difference_of_means(x, y, axis=-1):
@@ -65,21 +83,30 @@ def sign_flip_p(values, reference):
     return float(result.pvalue)
 
 
-def campaign(out, first, last):
+REFERENCES = ("stationary", "random")
+
+
+def campaign(out, first, last, metric="cd", references=None):
     runs, curves = [], {}
-    for log in sorted(glob.glob(os.path.join(out, "*-seed*", "log.jsonl"))):
+    key = f"endpoint_{metric}"
+    logs = sorted(glob.glob(os.path.join(out, "*-seed*", "log.jsonl")))
+    if references is not None:
+        logs = [l for l in logs if not os.path.basename(os.path.dirname(l)).startswith(REFERENCES)]
+        logs += sorted(l for l in glob.glob(os.path.join(references, "*-seed*", "log.jsonl"))
+                       if os.path.basename(os.path.dirname(l)).startswith(REFERENCES))
+    for log in logs:
         lines = read_log(log)
         if not lines:
             continue
         encoder, seed = lines[0]["encoder"], lines[0]["seed"]
         runs.append({"encoder": encoder, "seed": seed, "episodes": len(lines),
                      "actions_per_episode": len(lines[0]["actions"]),
-                     "endpoint_cd": endpoint(lines, first, last), "dir": os.path.dirname(log)})
-        curves.setdefault(encoder, []).append([l["mean_cd"] for l in lines])
+                     key: endpoint(lines, first, last, metric), "dir": os.path.dirname(log)})
+        curves.setdefault(encoder, []).append([episode_value(l, metric)[0] for l in lines])
     by = {}
     for r in runs:
-        if r["endpoint_cd"] is not None:
-            by.setdefault(r["encoder"], []).append(r["endpoint_cd"])
+        if r[key] is not None:
+            by.setdefault(r["encoder"], []).append(r[key])
     stationary = float(np.mean(by["stationary"])) if by.get("stationary") else None
     random_cd = float(np.mean(by["random"])) if by.get("random") else None
     arms = {e: {"mean": float(np.mean(v)), "std": float(np.std(v, ddof=1)) if len(v) > 1 else None,
@@ -93,12 +120,38 @@ def campaign(out, first, last):
         if by.get(arm):
             tests[f"{arm}_vs_stationary"] = {"p": sign_flip_p(by[arm], stationary)}
             tests[f"{arm}_vs_random"] = {"p": sign_flip_p(by[arm], random_cd)}
-    summary = {"endpoint": {"first_episode": first, "last_episode": last,
-                            "definition": "time-weighted mean agent Cd over these episodes"},
+    summary = {"task": task_row(runs, key, metric, tests),
+               "endpoint": {"first_episode": first, "last_episode": last, "metric": metric,
+                            "definition": f"time-weighted {METRICS[metric]} over these episodes"},
                "runs": [{k: v for k, v in r.items() if k != "dir"} for r in runs],
-               "references": {"stationary_cd": stationary, "random_cd": random_cd},
+               "references": {f"stationary_{metric}": stationary, f"random_{metric}": random_cd,
+                              "from": references or out},
                "arms": arms, "tests": tests}
     return summary, curves
+
+
+def task_row(runs, key, metric, tests):
+    """Issue 26's row of this RL task: the arms' mean endpoints, ratio = baseline / pretrained
+    (> 1: the pretrained arm ends lower, i.e. better, as every metric here is a cost) as
+    exp(mean log ratio) over the seeds both arms finished (paired by seed: the same
+    initialisation of the heads and the same action noise), its 95% t interval, and the exact
+    permutation p of pretrained vs baseline."""
+    endpoints = {e: {r["seed"]: r[key] for r in runs if r["encoder"] == e and r[key] is not None}
+                 for e in ("pretrained", "baseline")}
+    seeds = sorted(set(endpoints["pretrained"]) & set(endpoints["baseline"]))
+    row = {"name": f"rl: {metric}", "kind": "rl", "metric": f"time-weighted {METRICS[metric]}",
+           "seeds": seeds, "pretrained": None, "baseline": None, "ratio": None, "ci95": None,
+           "p": tests.get("pretrained_vs_baseline", {}).get("p")}
+    if not seeds:
+        return row
+    d = np.array([math.log(endpoints["baseline"][k] / endpoints["pretrained"][k]) for k in seeds])
+    row.update(pretrained=float(np.mean([endpoints["pretrained"][k] for k in seeds])),
+               baseline=float(np.mean([endpoints["baseline"][k] for k in seeds])),
+               ratio=math.exp(float(d.mean())))
+    if len(seeds) >= 2 and d.std() > 0:
+        ci = stats.ttest_1samp(d, 0.0).confidence_interval(0.95)
+        row["ci95"] = [math.exp(ci.low), math.exp(ci.high)]
+    return row
 
 
 def plot(curves, summary, path):
@@ -116,15 +169,16 @@ def plot(curves, summary, path):
         mean, std = data.mean(axis=0), data.std(axis=0, ddof=1) if len(data) > 1 else 0 * data[0]
         ax.plot(episodes, mean, color=colours[encoder], label=f"{encoder} (n = {len(data)})")
         ax.fill_between(episodes, mean - std, mean + std, color=colours[encoder], alpha=0.25)
-    refs = summary["references"]
-    if refs["random_cd"] is not None:
-        ax.axhline(refs["random_cd"], color="grey", linestyle="--", label="random")
-    if refs["stationary_cd"] is not None:
-        ax.axhline(refs["stationary_cd"], color="black", linestyle=":", label="stationary")
     e = summary["endpoint"]
+    refs = summary["references"]
+    if refs[f"random_{e['metric']}"] is not None:
+        ax.axhline(refs[f"random_{e['metric']}"], color="grey", linestyle="--", label="random")
+    if refs[f"stationary_{e['metric']}"] is not None:
+        ax.axhline(refs[f"stationary_{e['metric']}"], color="black", linestyle=":",
+                   label="stationary")
     ax.axvspan(e["first_episode"], e["last_episode"], color="0.9", zorder=0)
     ax.set_xlabel("episode")
-    ax.set_ylabel("mean agent Cd of the episode")
+    ax.set_ylabel(f"{METRICS[e['metric']]}, episode mean")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -135,16 +189,20 @@ def main():
     parser.add_argument("out")
     parser.add_argument("--first", type=int, default=81)
     parser.add_argument("--last", type=int, default=100)
+    parser.add_argument("--metric", default="cd", choices=sorted(METRICS),
+                        help="the endpoint's quantity: the episode's mean Cd or a reward part")
+    parser.add_argument("--references", default=None,
+                        help="take the stationary and random runs from this folder instead")
     parser.add_argument("--json", default=None, help="default OUT/summary-campaign.json")
     parser.add_argument("--figure", default=None, help="default OUT/campaign.png")
     args = parser.parse_args()
-    summary, curves = campaign(args.out, args.first, args.last)
+    summary, curves = campaign(args.out, args.first, args.last, args.metric, args.references)
     path = args.json or os.path.join(args.out, "summary-campaign.json")
     with open(path, "w") as f:
         json.dump(summary, f, indent=1)
     plot(curves, summary, args.figure or os.path.join(args.out, "campaign.png"))
     for r in summary["runs"]:
-        cd = r["endpoint_cd"]
+        cd = r[f"endpoint_{args.metric}"]
         print(f"{r['encoder']:>10} seed {r['seed']}: {r['episodes']} episodes, endpoint "
               f"{'-' if cd is None else f'{cd:.4f}'}")
     for name, t in summary["tests"].items():

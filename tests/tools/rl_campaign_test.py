@@ -12,14 +12,21 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tools"))
 import rl_campaign  # noqa: E402
 
 
-def write_run(out, encoder, seed, cds, durations):
+def write_run(out, encoder, seed, cds, durations, lift=None):
+    """An episode k has mean Cd cds[k] and two actions (durations 1/4 and 3/4 of the episode's)
+    whose lift_std parts are lift[k] and 2 lift[k]: the episode's lift_std is 1.75 lift[k]."""
     folder = os.path.join(out, f"{encoder}-seed{seed}")
     os.makedirs(folder)
     t = 150.0
+    lift = lift or [0.0] * len(cds)
     with open(os.path.join(folder, "log.jsonl"), "w") as f:
         for k, (cd, duration) in enumerate(zip(cds, durations), start=1):
+            actions = [{"t_start": t, "t_end": t + duration / 4,
+                        "reward_parts": {"lift_std": lift[k - 1]}},
+                       {"t_start": t + duration / 4, "t_end": t + duration,
+                        "reward_parts": {"lift_std": 2 * lift[k - 1]}}]
             line = {"episode": k, "encoder": encoder, "seed": seed, "mean_cd": cd,
-                    "t_start": t, "t_end": t + duration, "actions": [{}, {}]}
+                    "t_start": t, "t_end": t + duration, "actions": actions}
             t += duration
             f.write(json.dumps(line) + "\n")
 
@@ -37,7 +44,7 @@ with tempfile.TemporaryDirectory() as out:
                   [10, 10, 10, 30])
         write_run(out, "baseline", seed, [0.9, 0.9, 0.60 + 0.01 * seed, 0.70 + 0.01 * seed],
                   [10, 10, 10, 30])
-    write_run(out, "stationary", 0, [0.6, 0.6, 0.6, 0.6], [10, 10, 10, 10])
+    write_run(out, "stationary", 0, [0.6, 0.6, 0.6, 0.6], [10, 10, 10, 10], [0.8] * 4)
     write_run(out, "random", 0, [1.0, 1.0, 0.95, 0.97], [20, 20, 20, 20])
     write_run(out, "random", 1, [1.0, 1.0], [20, 20])  # stopped early: no endpoint
     summary, _ = rl_campaign.campaign(out, 3, 4)
@@ -55,4 +62,29 @@ with tempfile.TemporaryDirectory() as out:
     p = summary["tests"]["pretrained_vs_stationary"]["p"]
     check(abs(p - 2 / 32) < 1e-12, f"sign-flip p {p}, expected 2/32")
     check(summary["arms"]["baseline"]["n"] == 5, "five baseline runs")
+    task = summary["task"]
+    check(task["name"] == "rl: cd" and task["ci95"][0] < task["ratio"] < task["ci95"][1] and
+          task["ci95"][0] > 1, f"the drag task's ratio inside its interval, above 1: {task}")
+
+    # Another task's learners (lift_std), its references re-scored from the first folder's logs.
+    other = os.path.join(out, "lift")
+    for seed in range(3):
+        write_run(other, "pretrained", seed, [0.9] * 4, [10, 10, 10, 30], [1, 1, 0.2, 0.4])
+        write_run(other, "baseline", seed, [0.9] * 4, [10, 10, 10, 30], [1, 1, 0.6, 0.6])
+    write_run(other, "random", 7, [0.9] * 4, [10] * 4, [5] * 4)  # left out: --references
+    summary, _ = rl_campaign.campaign(other, 3, 4, "lift_std", references=out)
+    p0 = [r for r in summary["runs"] if r["encoder"] == "pretrained"][0]
+    check(abs(p0["endpoint_lift_std"] - 1.75 * (0.2 * 10 + 0.4 * 30) / 40) < 1e-12,
+          f"lift_std endpoint {p0['endpoint_lift_std']}: each action weighs by its duration")
+    check(abs(summary["references"]["stationary_lift_std"] - 1.75 * 0.8) < 1e-12,
+          "the stationary reference re-scored from the other folder's logs")
+    check(not any(r["seed"] == 7 for r in summary["runs"]), "this folder's own references left out")
+    p = summary["tests"]["pretrained_vs_baseline"]["p"]
+    check(abs(p - 2 / 20) < 1e-12, f"3 against 3 fully separated: p = 2/20, got {p}")
+    # Issue 26's row: per seed baseline 1.75 * 0.6 against pretrained 1.75 * 0.35 (time-weighted
+    # 0.2 and 0.4), the same ratio 0.6 / 0.35 for every seed, so no interval.
+    task = summary["task"]
+    check(task["kind"] == "rl" and task["seeds"] == [0, 1, 2], f"task row {task}")
+    check(abs(task["ratio"] - 0.6 / 0.35) < 1e-12, f"task ratio {task['ratio']}")
+    check(task["ci95"] is None and task["p"] == p, f"task interval and p {task}")
     print("rl_campaign: all checks passed")

@@ -9,6 +9,8 @@
 #   tools/campaign.sh status [NAME] each case's simulated time and the log's last line
 #   tools/campaign.sh stop   NAME   stop the solvers and the driver (SIGTERM); the next start
 #                                   goes on from each case's last written time
+#   tools/campaign.sh drain  NAME   a study (perception-paper): start no new job, let the running
+#                                   ones finish (a perceive run does not resume), then end
 #   tools/campaign.sh pack   NAME   pack every unfinished case of a stopped NAME into
 #                                   data/partial/NAME/<case>.tar.xz
 # Campaigns (NAME):
@@ -33,7 +35,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
-action=${1:?usage: campaign.sh start|status|stop|pack NAME}
+action=${1:?usage: campaign.sh start|status|drain|stop|pack NAME}
 name=${2:-datasets-paper}
 runs="$root/runs/$name"
 bin="$runs/bin"                 # the frozen driver and plugin this campaign runs with
@@ -158,6 +160,11 @@ case "$action" in
     [ -f "$runs/study/study.json" ] && /usr/bin/python3 tools/perception_study.py status "$runs/study" | sed 's/^/  /'
     [ -f "$runs/log" ] && tail -n 2 "$runs/log" | sed 's/^/  log: /'
     ;;
+  drain)
+    [ -f "$runs/study/study.json" ] || { echo "campaign: $name is not a study (use stop)" >&2; exit 1; }
+    touch "$runs/study/drain"
+    echo "campaign: $name drains: its running jobs finish, then it ends (status shows them)"
+    ;;
   stop)
     [ -f "$runs/pid" ] || { echo "campaign: $name has no pid file"; exit 0; }
     pid=$(cat "$runs/pid")
@@ -201,5 +208,5 @@ case "$action" in
       tools/pack_partial_case.sh "$c" "$partial/$(basename "$c").tar.xz"
     done
     ;;
-  *) echo "usage: campaign.sh start|status|stop|pack NAME" >&2; exit 2 ;;
+  *) echo "usage: campaign.sh start|status|drain|stop|pack NAME" >&2; exit 2 ;;
 esac

@@ -28,7 +28,8 @@ study; tests pass a tiny plan):
 A plan may add "targets" (perceive config overrides per perception target, issue 26: each in
 perceive/<target>/) and "pretrained_from" (another study folder whose pretrain/ encoders it uses).
 A job is done when its summary.json exists; pretraining resumes from its checkpoint, an
-unfinished perceive run starts again. SIGTERM stops the running jobs (resume with `run`).
+unfinished perceive run starts again. SIGTERM stops the running jobs (resume with `run`); a file
+STUDY/drain lets them finish and starts no other.
 """
 import argparse
 import hashlib
@@ -184,11 +185,15 @@ def run(args):
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
+    # STUDY/drain (campaign.sh drain): start no new job, let the running ones finish, then end,
+    # so that a session can end without losing a half-done perceive run (they do not resume).
+    drain = study / "drain"
+    drain.unlink(missing_ok=True)
     failed = []
     while not stopping:
         pending = [j for j in jobs if not done(j["folder"]) and j["name"] not in failed
                    and all(j is not r[0] for r in running.values())]
-        ready = [j for j in pending if all(done(n) for n in j["needs"])]
+        ready = [j for j in pending if all(done(n) for n in j["needs"]) and not drain.exists()]
         while ready and len(running) < args.jobs:
             job = ready.pop(0)
             process = start_job(job, args.driver)
@@ -222,6 +227,7 @@ def run(args):
     left = [j["name"] for j in jobs if not done(j["folder"])]
     print(f"study: {len(jobs) - len(left)}/{len(jobs)} jobs done"
           + (" (stopped; `run` resumes)" if stopping else "")
+          + (" (drained; `run` resumes)" if drain.exists() and left else "")
           + (f"; failed: {', '.join(failed)}" if failed else ""), flush=True)
     return 1 if failed else 0
 

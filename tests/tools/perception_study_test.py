@@ -9,6 +9,7 @@ import math
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 root = Path(__file__).resolve().parents[2]
@@ -67,6 +68,20 @@ with tempfile.TemporaryDirectory() as tmp:
     run = lambda *a: subprocess.run(tool + list(a), capture_output=True, text=True)  # noqa: E731
     r = run("plan", str(folder), "--plan", str(plan_file))
     check(r.returncode == 0, f"plan: {r.stderr}")
+    # Drained as soon as its first job starts: the running jobs finish, no other starts.
+    drained = subprocess.Popen(tool + ["run", str(folder), "--driver", driver, "--jobs", "2"],
+                               stdout=subprocess.PIPE, text=True)
+    progress = folder / "progress.jsonl"
+    while not (progress.exists() and '"start"' in progress.read_text()):
+        time.sleep(0.02)
+    (folder / "drain").touch()
+    output = drained.communicate(timeout=600)[0]
+    events = [json.loads(l) for l in progress.read_text().splitlines()]
+    started = [e["job"] for e in events if e["event"] == "start"]
+    finished = [e["job"] for e in events if e["event"] == "done"]
+    check(drained.returncode == 0 and "(drained; `run` resumes)" in output, f"drain: {output}")
+    check(0 < len(started) < 20 and sorted(started) == sorted(finished),
+          f"drained: every started job finished and no other began ({started}, {finished})")
     r = run("run", str(folder), "--driver", driver, "--jobs", "2")
     check(r.returncode == 0 and "20/20 jobs done" in r.stdout, f"run: {r.stdout}\n{r.stderr}")
     # Resume: a lost result is made again, and nothing else.

@@ -133,6 +133,22 @@ with tempfile.TemporaryDirectory() as tmp:
     for png in ("ratio_vs_budget.png", "loss_curves.png", "trajectories.png"):
         check((out / png).exists() and (out / png).stat().st_size > 10000, png)
 
+    # Issue 26's table gathers these rows with an RL task's (tools/tasks_summary.py).
+    rl_summary = Path(tmp) / "rl.json"
+    rl_summary.write_text(json.dumps({"task": {
+        "name": "rl: lift_std", "kind": "rl", "metric": "m", "pretrained": 0.5, "baseline": 0.6,
+        "ratio": 1.2, "ci95": [0.9, 1.6], "p": 0.3, "seeds": [0, 1]}}))
+    r = subprocess.run([sys.executable, str(root / "tools/tasks_summary.py"), "--perception",
+                        str(out / "summary.json"), "--rl", str(rl_summary), "--out",
+                        str(Path(tmp) / "tasks.json")], capture_output=True, text=True)
+    check(r.returncode == 0, f"tasks_summary: {r.stderr}")
+    gathered = json.loads((Path(tmp) / "tasks.json").read_text())
+    check([t["name"] for t in gathered["tasks"]] == [t["name"] for t in tasks] + ["rl: lift_std"]
+          and all(g["ratio"] == t["ratio"] and g["seeds"] == [1, 2]
+                  for g, t in zip(gathered["tasks"], tasks)),
+          f"the gathered tasks are the study's rows, then the RL task: {gathered}")
+    check(gathered["complete"] is False, "an RL task with 2 of 3 seeds leaves the table incomplete")
+
     # The RL campaign's encoder: the horizon of lowest mean validation MSE (full, 100 units,
     # the first target), then its seed of lowest validation MSE; recomputed here from the runs.
     r = run("select", str(folder), "--copy-to", str(Path(tmp) / "selected"))

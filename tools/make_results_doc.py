@@ -414,6 +414,8 @@ def perception_section(page):
              f"{paper['pretrained']} = {paper_ratio:.2f}).")
     rows, sources, sentences = [], [], []
     for path in sorted(DATA.glob("perceive/*/summary.json")):
+        if path.parent.name == "campaign":
+            continue  # the study's summary: perception_study_section
         s = read_json(path)
         manifest = read_json(path.parent / "manifest.json")
         for agent in ("baseline", "pretrained"):
@@ -442,6 +444,125 @@ def perception_section(page):
     page.table(["run", "agent", "min test MSE", "per seed", "RMSE of the mean",
                 "final train MSE", "paper ratio"], rows, sources)
     page.add(" ".join(sentences))
+
+
+def fmt(x, digits=4):
+    return "-" if x is None else f"{x:.{digits}g}"
+
+
+def interval(ci):
+    return "-" if ci is None else f"[{ci[0]:.3g}, {ci[1]:.3g}]"
+
+
+def perception_study_section(page):
+    """The paper-scale study (issue 23, docs/perception-study.md): perception_study.py analyse's
+    summary, committed as data/perceive/campaign/."""
+    folder = DATA / "perceive" / "campaign"
+    page.add("## The perception study at the paper's data scale",
+             "5,000 units of training data, four 500-unit test sets, pretraining 5 seeds x h in "
+             "{1, 10}, fine-tuning 3 protocols x 3 label budgets, the endpoint the test MSE at "
+             "the validation-selected step; the protocol, fixed before its runs, is "
+             "[perception-study.md](perception-study.md).")
+    path = folder / "summary.json"
+    if not path.exists():
+        page.add("No result committed yet (the campaign `perception-paper`, data/LEDGER.md).")
+        return
+    s = read_json(path)
+    plan = s["plan"]
+    rows = []
+    for p in s["pretext"]:
+        rows.append([p["horizon"], p["seed"],
+                     " / ".join(f"{c:.4f}" for c in p["learned"]),
+                     " / ".join(f"{c:.4f}" for c in p["persistence"]),
+                     f"{p['wall_seconds'] / 60:.1f} min"])
+    planned = len(plan["horizons"]) * len(plan["seeds"])
+    page.add(f"Pretraining: {len(rows)} of {planned} runs. Validation cosines of the predicted "
+             "latents at t+h / t+2h (1 is perfect) beside the persistence forecast's "
+             "(z_{t+h} = z_t): where they are close, the pretext task needs no dynamics.")
+    page.table(["h", "seed", "learned cosines", "persistence cosines", "wall"], rows, [rel(path)])
+    cells = s["cells"]
+    several = len({c["target"] for c in cells}) > 1
+    rows = []
+    for c in cells:
+        mini = c["minimum_over_training"]
+        rows.append(([c["target"]] if several else []) + [
+            c["horizon"], c["protocol"], f"{c['label_units']:g}",
+            f"{len(c['seeds'])} of {len(plan['seeds'])}",
+            fmt(float(np.mean(c["baseline_mse"]))), fmt(float(np.mean(c["pretrained_mse"]))),
+            f"{c['ratio']:.3f}", interval(c["ci95"]), fmt(c["p"], 3), fmt(c.get("p_holm"), 3),
+            f"{mini['ratio']:.3f}"])
+    if not rows:
+        page.add("Fine-tuning: no cell has a finished run yet.")
+        return
+    page.add("Fine-tuning: per cell the mean test MSE of each arm at its validation-selected step "
+             "(D^2), the ratio baseline / pretrained (exp of the mean per-seed log ratio; above "
+             "1 pretraining helps) with its 95% t interval, the paired t test, Holm's adjustment "
+             f"over the cells, and the ratio of the paper's minimum over training (the paper: "
+             f"{s['paper_ratio']:.2f}).")
+    page.table((["target"] if several else []) + [
+        "h", "protocol", "label units", "seeds", "baseline MSE", "pretrained MSE", "ratio",
+        "95% CI", "p (t)", "p (Holm)", "ratio of minima"], rows, [rel(path)])
+    if not s["complete"]:
+        page.add("The study is not finished: the verdict by the protocol's rule (Holm p < 0.05) "
+                 "waits for every seed of every cell; the cells above are partial.")
+        return
+    helps = [c for c in cells if c.get("p_holm", 1) < 0.05 and c["ratio"] > 1]
+    hurts = [c for c in cells if c.get("p_holm", 1) < 0.05 and c["ratio"] < 1]
+    def names(cs):
+        return ", ".join(f"h {c['horizon']} {c['protocol']} {c['label_units']:g}" for c in cs)
+    page.add(f"By the protocol's rule pretraining helps in {len(helps)} of {len(cells)} cells"
+             + (f" ({names(helps)})" if helps else "") + f" and hurts in {len(hurts)}"
+             + (f" ({names(hurts)})" if hurts else "") + ".")
+    for png, what in (("ratio_vs_budget.png", "ratio against label budget"),
+                      ("loss_curves.png", "loss curves, full fine-tuning at 5,000 units"),
+                      ("trajectories.png", "inferred and real obstacle y, seed 1")):
+        if (folder / png).exists():
+            page.add(f"![{what}](../{rel(folder / png)})")
+
+
+def rl_campaign_section(page):
+    """Issue 22's campaign (rl_campaign.py's summary, committed as data/rl/campaign/)."""
+    path = DATA / "rl" / "campaign" / "summary-campaign.json"
+    page.add("## The drag-reduction campaign at the paper's budget",
+             "`driver rl --preset paperSmall`: pretrained and baseline x 5 seeds x 100 episodes x "
+             "10 actions with the stationary and random references over the same developed flow "
+             "(150 units); the endpoint is each run's time-weighted mean Cd over episodes "
+             "81-100, fixed before the runs ([rl.md](rl.md)).")
+    if not path.exists():
+        page.add("No result committed yet (the campaign `rl-paperSmall`, data/LEDGER.md).")
+        return
+    s = read_json(path)
+    metric = s["endpoint"]["metric"]
+    rows = [[r["encoder"], r["seed"], r["episodes"], fmt(r[f"endpoint_{metric}"])]
+            for r in s["runs"]]
+    page.table(["encoder", "seed", "episodes", f"endpoint ({metric})"], rows, [rel(path)])
+    refs = s["references"]
+    tests = ", ".join(f"{name} p = {fmt(t['p'], 3)}" for name, t in s["tests"].items())
+    page.add(f"References: stationary {fmt(refs[f'stationary_{metric}'])}, random "
+             f"{fmt(refs[f'random_{metric}'])}. Exact tests: {tests or 'none yet'}.")
+
+
+def tasks_section(page):
+    """Issue 26: one perception, many tasks (tasks_summary.py's file, data/tasks/summary.json)."""
+    path = DATA / "tasks" / "summary.json"
+    page.add("## One perception, many tasks",
+             "Pretrained against baseline on other perception targets (the paper's protocol: "
+             "full fine-tuning, 5,000 label units, 5 seeds) and on a second RL task "
+             "(lift-fluctuation reduction, 3 seeds per encoder, 50 episodes x 10 actions); ratio "
+             "= baseline / pretrained of the task's error or cost, above 1 pretraining helps "
+             "([perception-study.md](perception-study.md), [rl.md](rl.md)).")
+    if not path.exists():
+        page.add("No result committed yet (the campaigns `tasks-paper` and `rl-lift-paperSmall`, "
+                 "data/LEDGER.md).")
+        return
+    s = read_json(path)
+    rows = [[t["name"], t["kind"], t["metric"], fmt(t["pretrained"]), fmt(t["baseline"]),
+             fmt(t["ratio"], 3), interval(t["ci95"]), fmt(t["p"], 3), len(t["seeds"])]
+            for t in s["tasks"]]
+    page.table(["task", "kind", "metric", "pretrained", "baseline", "ratio", "95% CI", "p",
+                "seeds"], rows, [rel(path)] + sorted({t["source"] for t in s["tasks"]}))
+    if not s["complete"]:
+        page.add("Not every task has all its seeds yet: the rows above are partial.")
 
 
 # ---- Drag reduction by PPO (docs/paper.md section 6) ----
@@ -635,7 +756,10 @@ def make_page():
     datasets_section(page)
     pretrain_section(page)
     perception_section(page)
+    perception_study_section(page)
     rl_section(page)
+    rl_campaign_section(page)
+    tasks_section(page)
     sensitivity_section(page)
     cost_section(page)
     return page.text()

@@ -20,6 +20,8 @@
 #   perception-paper tools/perception_study.py on data/paper/ (issue 23): pretraining 5 seeds x
 #                    h in {1, 10}, then fine-tuning 3 protocols x 3 label budgets x 5 seeds, 2 jobs;
 #                    `pack` keeps the study folder without the fine-tuned weights
+#   tasks-paper      issue 26's perception targets (tools/plans/tasks-paper.json) on data/paper/
+#                    with perception-paper's encoders and frozen binaries, 2 jobs; packed as a study
 #   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the encoder the
 #                    perception study selects, data/pretrained/paper-selected) and baseline, 5 seeds each, one process per core; then the random
 #                    (3 seeds) and stationary references over the same developed flow.
@@ -59,6 +61,13 @@ command_of() {
       done
       local tool="/usr/bin/python3 $root/tools/perception_study.py"
       echo "$tool plan $runs/study && $tool run $runs/study --driver $bin/driver --jobs 2" ;;
+    tasks-paper)
+      for h in 1 10; do for seed in 1 2 3 4 5; do
+        [ -f "$root/runs/perception-paper/study/pretrain/h${h}_seed$seed/encoder.json" ] ||
+          { echo "campaign: perception-paper's pretraining h$h seed $seed is not finished" >&2; exit 1; }
+      done; done
+      local tool="/usr/bin/python3 $root/tools/perception_study.py"
+      echo "$tool plan $runs/study --plan $root/tools/plans/tasks-paper.json && $tool run $runs/study --driver $bin/driver --jobs 2" ;;
     rl-paperSmall)
       # The learners take the encoder the perception study selects on validation
       # (perception_study.py select, docs/perception-study.md); the references started with the
@@ -87,7 +96,7 @@ command_of() {
       # ~200 units each after a 150-unit developed flow (~550 units at ~25 s/unit: ~4 core-hours).
       rl="$bin/driver rl --preset paperSmall --out $runs/out --resume --no-plot"
       echo "$rl --config $root/tools/plans/rl-medium-stationary.json --encoder stationary && $rl --config $root/tools/plans/rl-medium-random.json --encoder random" ;;
-    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, rl-paperSmall, rl-lift-paperSmall, rl-medium-calibration)" >&2; exit 2 ;;
+    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, tasks-paper, rl-paperSmall, rl-lift-paperSmall, rl-medium-calibration)" >&2; exit 2 ;;
   esac
 }
 cases_of() { find "$runs" -mindepth 2 -maxdepth 3 -name perceptfoam.json -printf '%h\n' 2>/dev/null | sort; }
@@ -107,7 +116,12 @@ case "$action" in
       tar -xJf "$partial/bin.tar.xz" -C "$runs"
       echo "campaign: unpacked the frozen binaries of $(cat "$bin/REVISION")"
     fi
-    if [ "$name" = perception-paper ] && [ -f "$partial/study.tar.xz" ] && [ ! -d "$runs/study" ]; then
+    if [ "$name" = tasks-paper ] && [ ! -x "$bin/driver" ]; then
+      # The binaries that made the encoders it fine-tunes.
+      cp -a "$root/runs/perception-paper/bin" "$runs/"
+      echo "campaign: took perception-paper's frozen binaries ($(cat "$bin/REVISION"))"
+    fi
+    if [ -f "$partial/study.tar.xz" ] && [ ! -d "$runs/study" ]; then
       echo "campaign: unpacking $partial/study.tar.xz"
       tar -xJf "$partial/study.tar.xz" -C "$runs"
     elif [ "${name#rl-}" != "$name" ] && [ -d "$partial" ] && [ ! -d "$runs/out" ]; then
@@ -184,9 +198,11 @@ case "$action" in
     mkdir -p "$partial"
     tar -cJf "$partial/bin.tar.xz" -C "$runs" --sort=name --numeric-owner bin
     echo "campaign: packed the frozen binaries ($(cat "$bin/REVISION")) into $partial/bin.tar.xz"
-    if [ "$name" = perception-paper ]; then
+    if [ -f "$runs/study/study.json" ]; then
       # Results, logs and pretraining checkpoints; not the fine-tuned agents' weights (~1 MB each).
-      tar -cJf "$partial/study.tar.xz" -C "$runs" --exclude='study/perceive/*/*_seed*.json' \
+      # (perceive/<run>/ or, for several targets, perceive/<target>/<run>/; '*' stops at '/').
+      tar -cJf "$partial/study.tar.xz" -C "$runs" --no-wildcards-match-slash \
+        --exclude='study/perceive/*/*_seed*.json' --exclude='study/perceive/*/*/*_seed*.json' \
         --exclude='checkpoint.prev.json' study
       echo "campaign: packed $runs/study into $partial/study.tar.xz ($(du -h "$partial/study.tar.xz" | cut -f1))"
       exit 0

@@ -23,8 +23,9 @@
 #   tasks-paper      issue 26's perception targets (tools/plans/tasks-paper.json) on data/paper/
 #                    with perception-paper's encoders and frozen binaries, 2 jobs; packed as a study
 #   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the encoder the
-#                    perception study selects, data/pretrained/paper-selected) and baseline, 5 seeds each, one process per core; then the random
-#                    (3 seeds) and stationary references over the same developed flow.
+#                    perception study selects, data/pretrained/paper-selected) and baseline,
+#                    5 seeds each, one process per core; then the random (3 seeds) and
+#                    stationary references over the same developed flow.
 #                    ARMS=references runs only the references (one core), ARMS=learners only the
 #                    learners; `pack` keeps runs/rl-paperSmall/out (tools/pack_run_folder.sh)
 #   rl-lift-paperSmall  issue 26's RL task: lift-fluctuation reduction (tools/plans/rl-lift-
@@ -70,11 +71,12 @@ command_of() {
       echo "$tool plan $runs/study --plan $root/tools/plans/tasks-paper.json && $tool run $runs/study --driver $bin/driver --jobs 2" ;;
     rl-paperSmall)
       # The learners take the encoder the perception study selects on validation
-      # (perception_study.py select, docs/perception-study.md); the references started with the
+      # (perception_study.py select, docs/perception-study.md), in the form the frozen d4eb9d9
+      # reads (it predates the input_mean / input_std tensors and refuses them); the references started with the
       # reduced horizon-10 file (only its input standardisation reaches them) and keep it.
       weights=${WEIGHTS:-$root/data/pretrained/reduced-h10/encoder.json}
       if [ "${ARMS:-all}" != references ] && [ -z "${WEIGHTS:-}" ]; then
-        weights=$root/data/pretrained/paper-selected/encoder.json
+        weights=$root/data/pretrained/paper-selected/encoder-without-input-tensors.json
         [ -f "$weights" ] || { echo "campaign: $weights is missing: run tools/perception_study.py select runs/perception-paper/study --copy-to data/pretrained/paper-selected (or give WEIGHTS=FILE)" >&2; exit 1; }
       fi
       rl="$bin/driver rl --preset paperSmall --out $runs/out --weights $weights --resume --no-plot"
@@ -87,7 +89,7 @@ command_of() {
         *) echo "campaign: ARMS=${ARMS} (allowed: all, learners, references)" >&2; exit 2 ;;
       esac ;;
     rl-lift-paperSmall)
-      weights=${WEIGHTS:-$root/data/pretrained/paper-selected/encoder.json}
+      weights=${WEIGHTS:-$root/data/pretrained/paper-selected/encoder-without-input-tensors.json}
       [ -f "$weights" ] || { echo "campaign: $weights is missing: run tools/perception_study.py select runs/perception-paper/study --copy-to data/pretrained/paper-selected (or give WEIGHTS=FILE)" >&2; exit 1; }
       rl="$bin/driver rl --preset paperSmall --config $root/tools/plans/rl-lift-fluctuation.json --out $runs/out --weights $weights --resume --no-plot"
       echo "$rl --encoder pretrained --repeats 3 & $rl --encoder baseline --repeats 3 & wait" ;;

@@ -246,6 +246,22 @@ def status(args):
     return 0
 
 
+def write_without_input_tensors(src, dst):
+    """The same weights for drivers older than 9c8b83d (the RL campaigns' frozen d4eb9d9), which
+    refuse the tensors input_mean / input_std and read the standardisation from meta: the
+    tensors dropped after checking that meta holds the same numbers, and meta.checksum with them
+    (it covered the tensors; the loader checks a checksum only where one exists)."""
+    weights = json.loads(Path(src).read_text())
+    meta = weights["meta"]
+    for tensor, key in (("input_mean", "mean"), ("input_std", "std")):
+        if weights.pop(tensor)["data"] != meta["standardisation"][key]:
+            sys.exit(f"perception_study: {src}: tensor {tensor} differs from "
+                     f"meta.standardisation.{key}; not converting")
+    meta.pop("checksum", None)
+    Path(dst).write_text(json.dumps(weights))
+    return str(dst)
+
+
 def select(args):
     """The rule in the module's docstring: STUDY's encoder for RL, copied to DIR/encoder.json with
     DIR/selection.json (the rule, every candidate's validation MSE, the choice, its checksum)."""
@@ -270,13 +286,16 @@ def select(args):
     out.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(source, out / "encoder.json")
     digest = hashlib.sha256((out / "encoder.json").read_bytes()).hexdigest()
+    older = write_without_input_tensors(out / "encoder.json",
+                                        out / "encoder-without-input-tensors.json")
     selection = {
         "rule": f"protocol {protocol}, {units:g} label units, target {target}: the horizon of "
                 "lowest mean validation MSE over the seeds, then its seed of lowest validation MSE",
         "validationMse": {f"h{h}": {str(k): v for k, v in seeds.items()}
                           for h, seeds in validation.items()},
         "meanValidationMse": {f"h{h}": m for h, m in means.items()},
-        "horizon": horizon, "seed": seed, "source": str(source), "sha256": digest}
+        "horizon": horizon, "seed": seed, "source": str(source), "sha256": digest,
+        "withoutInputTensors": older}
     (out / "selection.json").write_text(json.dumps(selection, indent=1) + "\n")
     print(f"selected h = {horizon} seed {seed} (mean validation MSE "
           + ", ".join(f"h{h} {m:.5g}" for h, m in means.items()) + f"): {out / 'encoder.json'}")

@@ -164,6 +164,25 @@ with tempfile.TemporaryDirectory() as tmp:
     check((Path(tmp) / "selected/encoder.json").read_bytes() ==
           (folder / f"pretrain/h{best_h}_seed{best_k}/encoder.json").read_bytes(),
           "the selected encoder is a copy of that pretraining run's")
+    # The copy for older drivers (no input tensors, the standardisation from meta) computes the
+    # same as the original: driver infer over a data set gives the same numbers to the bit.
+    import h5py  # noqa: E402  (Debian's python3-h5py, as the other tools)
+    outputs = []
+    for name in ("encoder.json", "encoder-without-input-tensors.json"):
+        weights = Path(tmp) / "selected" / name
+        check("input_mean" not in json.loads(weights.read_text()) or name == "encoder.json",
+              f"{name}: input tensors")
+        infer = Path(tmp) / f"infer-{name}.h5"
+        r = subprocess.run([driver, "infer", "--weights", str(weights), "--data",
+                            str(root / "data/reduced/test2.h5"), "--out", str(infer),
+                            "--window", "20", "--stride", "50"], capture_output=True, text=True)
+        check(r.returncode == 0, f"infer {name}: {r.stderr}")
+        with h5py.File(infer) as f:
+            outputs.append({k: f[k][()] for k in f.keys() if isinstance(f[k], h5py.Dataset)})
+    check("h" in outputs[0] and "z" in outputs[0] and outputs[0].keys() == outputs[1].keys() and
+          all((outputs[0][k] == outputs[1][k]).all() for k in outputs[0]),
+          "the copy without input tensors infers the same numbers as the original")
+
     # A study without every seed of the deciding cell refuses to select.
     (folder / "perceive/obstacle_y/full_100_seed2/summary.json").unlink()
     r = run("select", str(folder), "--copy-to", str(Path(tmp) / "selected2"))

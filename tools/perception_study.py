@@ -108,7 +108,8 @@ def perceive_dir(study, protocol, units, seed, target=None, plan=None):
 
 
 def jobs_of(study, plan, root):
-    """Every job of the plan: (name, folder, needs, command builder). Pretraining comes first."""
+    """Every job of the plan: (name, folder, needs, command builder). Pretraining comes first,
+    then the runs `select` needs, then the others."""
     jobs = []
     train = data_path(plan, plan["train"], root)
     tests = [data_path(plan, t, root) for t in plan["tests"]]
@@ -131,7 +132,12 @@ def jobs_of(study, plan, root):
                      "folder": folder, "config": config, "needs": needs, "kind": "perceive",
                      "train": train, "tests": tests, "horizons": plan["horizons"],
                      "pretrained": [str(pretrain_dir(study, h, seed, plan) / "encoder.json")
-                                    for h in plan["horizons"]]})
+                                    for h in plan["horizons"]],
+                     "selects": (target == next(iter(targets)) and protocol == "full"
+                                 and units == max(plan["label_units"]))})
+    # Scheduling only (every job is independent): the cell that selects the RL campaign's
+    # encoder (`select`) runs right after pretraining, so that campaign can start early.
+    jobs.sort(key=lambda j: 0 if j["kind"] == "pretrain" else 1 if j["selects"] else 2)
     return jobs
 
 

@@ -132,7 +132,7 @@ case "$action" in
         echo "campaign: unpacking $pack"
         tar -xJf "$pack" -C "$runs"
       done
-    elif [ -d "$partial" ] && [ -z "$(cases_of)" ]; then
+    elif [ "$name" = datasets-paper ] && [ -d "$partial" ] && [ -z "$(cases_of)" ]; then
       for pack in "$partial"/*.tar.xz; do
         [ "$(basename "$pack")" = bin.tar.xz ] && continue
         echo "campaign: unpacking $pack"

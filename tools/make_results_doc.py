@@ -522,7 +522,7 @@ def perception_study_section(page):
 
 def rl_campaign_section(page):
     """Issue 22's campaign (rl_campaign.py's summary, committed as data/rl/campaign/)."""
-    path = DATA / "rl" / "campaign" / "summary-campaign.json"
+    path = DATA / "rl" / "campaign" / "summary.json"
     page.add("## The drag-reduction campaign at the paper's budget",
              "`driver rl --preset paperSmall`: pretrained and baseline x 5 seeds x 100 episodes x "
              "10 actions with the stationary and random references over the same developed flow "

@@ -540,6 +540,9 @@ def rl_campaign_section(page):
     tests = ", ".join(f"{name} p = {fmt(t['p'], 3)}" for name, t in s["tests"].items())
     page.add(f"References: stationary {fmt(refs[f'stationary_{metric}'])}, random "
              f"{fmt(refs[f'random_{metric}'])}. Exact tests: {tests or 'none yet'}.")
+    figure = path.parent / "campaign.png"
+    if figure.exists():
+        page.add(f"![mean +- std per encoder against episode](../{rel(figure)})")
 
 
 def tasks_section(page):

@@ -471,17 +471,31 @@ def perception_study_section(page):
     plan = s["plan"]
     rows = []
     for p in s["pretext"]:
+        collapse = p.get("collapse")
         rows.append([p["horizon"], p["seed"],
                      " / ".join(f"{c:.4f}" for c in p["learned"]),
                      " / ".join(f"{c:.4f}" for c in p["persistence"]),
+                     "-" if collapse is None else
+                     f"{collapse:.2g}" + (" (collapsed)" if p.get("collapsed") else ""),
                      f"{p['wall_seconds'] / 60:.1f} min"])
     planned = len(plan["horizons"]) * len(plan["seeds"])
     page.add(f"Pretraining: {len(rows)} of {planned} runs. Validation cosines of the predicted "
              "latents at t+h / t+2h (1 is perfect) beside the persistence forecast's "
-             "(z_{t+h} = z_t): where they are close, the pretext task needs no dynamics.")
-    page.table(["h", "seed", "learned cosines", "persistence cosines", "wall"], rows, [rel(path)])
+             "(z_{t+h} = z_t): where they are close, the pretext task needs no dynamics. The "
+             "collapse signal is about 1 for latents spread over the sphere and 0 for an encoder "
+             "that maps every frame to one point (below 0.01: collapsed; such a run's cosines "
+             "are 1 for any forecast, persistence's too).")
+    page.table(["h", "seed", "learned cosines", "persistence cosines", "collapse signal",
+                "wall"], rows, [rel(path)])
     cells = s["cells"]
     several = len({c["target"] for c in cells}) > 1
+    collapsed = any("excluding_collapsed" in c for c in cells)
+
+    def excluding(c):
+        ex = c.get("excluding_collapsed")
+        if ex is None:
+            return "(none collapsed)"
+        return (f"{fmt(ex['ratio'], 3)} {interval(ex['ci95'])}, {len(ex['seeds'])} seeds")
     rows = []
     for c in cells:
         mini = c["minimum_over_training"]
@@ -490,7 +504,7 @@ def perception_study_section(page):
             f"{len(c['seeds'])} of {len(plan['seeds'])}",
             fmt(float(np.mean(c["baseline_mse"]))), fmt(float(np.mean(c["pretrained_mse"]))),
             f"{c['ratio']:.3f}", interval(c["ci95"]), fmt(c["p"], 3), fmt(c.get("p_holm"), 3),
-            f"{mini['ratio']:.3f}"])
+            f"{mini['ratio']:.3f}"] + ([excluding(c)] if collapsed else []))
     if not rows:
         page.add("Fine-tuning: no cell has a finished run yet.")
         return
@@ -501,7 +515,8 @@ def perception_study_section(page):
              f"{s['paper_ratio']:.2f}).")
     page.table((["target"] if several else []) + [
         "h", "protocol", "label units", "seeds", "baseline MSE", "pretrained MSE", "ratio",
-        "95% CI", "p (t)", "p (Holm)", "ratio of minima"], rows, [rel(path)])
+        "95% CI", "p (t)", "p (Holm)", "ratio of minima"]
+        + (["ratio without collapsed encoders"] if collapsed else []), rows, [rel(path)])
     if not s["complete"]:
         page.add("The study is not finished: the verdict by the protocol's rule (Holm p < 0.05) "
                  "waits for every seed of every cell; the cells above are partial.")

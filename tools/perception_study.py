@@ -353,6 +353,13 @@ def holm(pvalues):
     return adjusted
 
 
+# The collapse signal (docs/pretrain-perceive.md) is ~1 for latents spread over the sphere and 0
+# for an encoder that maps every frame to one point; the study's healthy runs end at 0.40-0.69.
+# An encoder below this is "collapsed". Fixed on 2026-12-20, when pretraining h = 10 seed 5
+# collapsed (0.00006 by step 1,400) and before any fine-tuning result existed.
+COLLAPSED_BELOW = 0.01
+
+
 def read_cells(study, plan):
     """Per (h, protocol, units): the per-seed errors of the pretrained and the baseline arms."""
     cells, pretext = [], []
@@ -364,6 +371,8 @@ def read_cells(study, plan):
                 cos = summary.get("validationCosines") or {}
                 pretext.append({"horizon": h, "seed": seed, "learned": cos.get("learned"),
                                 "persistence": cos.get("persistence"),
+                                "collapse": summary["collapse"],
+                                "collapsed": summary["collapse"] < COLLAPSED_BELOW,
                                 "wall_seconds": summary["wallSeconds"]})
     for target, h, protocol, units in itertools.product(targets_of(plan), plan["horizons"],
                                                         plan["protocols"], plan["label_units"]):
@@ -410,6 +419,16 @@ def analyse(args):
                 "pretrained_mse": c["minimum"]["pretrained"], "ratio": mini["ratio"],
                 "ci95": mini["ci95"], "p": mini["p"], "p_wilcoxon": mini["p_wilcoxon"]},
             "wall_seconds": c["wall_seconds"]})
+    # Secondary, beside the primary: each cell without the seeds whose encoder (that h) collapsed.
+    collapsed = {(p["horizon"], p["seed"]) for p in pretext if p["collapsed"]}
+    for c in cells:
+        keep = [i for i, k in enumerate(c["seeds"]) if (c["horizon"], k) not in collapsed]
+        if len(keep) < len(c["seeds"]):
+            ex = cell_statistics([c["baseline_mse"][i] for i in keep],
+                                 [c["pretrained_mse"][i] for i in keep]) if keep else \
+                {"ratio": None, "ci95": None, "p": None}
+            c["excluding_collapsed"] = {"seeds": [c["seeds"][i] for i in keep],
+                                        "ratio": ex["ratio"], "ci95": ex["ci95"], "p": ex["p"]}
     tested = [i for i, c in enumerate(cells) if c["p"] is not None]
     for i, adjusted in zip(tested, holm([cells[i]["p"] for i in tested])):
         cells[i]["p_holm"] = adjusted

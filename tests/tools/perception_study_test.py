@@ -133,6 +133,26 @@ with tempfile.TemporaryDirectory() as tmp:
     for png in ("ratio_vs_budget.png", "loss_curves.png", "trajectories.png"):
         check((out / png).exists() and (out / png).stat().st_size > 10000, png)
 
+    check(not any(p["collapsed"] for p in summary["pretext"]) and
+          not any("excluding_collapsed" in c for c in cells), "no encoder collapsed here")
+    # An encoder whose collapse signal fell below 0.01 is flagged, and each cell of its h gets
+    # the statistics without its seed beside the primary ones (which keep every seed).
+    pre = folder / "pretrain/h3_seed2/summary.json"
+    pre.write_text(json.dumps(dict(json.loads(pre.read_text()), collapse=0.001)))
+    r = run("analyse", str(folder), "--out", str(Path(tmp) / "collapsed"), "--no-plot")
+    flagged = json.loads((Path(tmp) / "collapsed/summary.json").read_text())
+    check([(p["horizon"], p["seed"]) for p in flagged["pretext"] if p["collapsed"]] == [(3, 2)],
+          "the collapsed encoder is flagged")
+    for c, before in zip(flagged["cells"], cells):
+        check(c["ratio"] == before["ratio"], "the primary statistics keep every seed")
+        if c["horizon"] == 3:
+            ex = c["excluding_collapsed"]
+            check(ex["seeds"] == [1] and near(ex["ratio"], c["baseline_mse"][0] /
+                                               c["pretrained_mse"][0]),
+                  f"without the collapsed seed: {ex}")
+        else:
+            check("excluding_collapsed" not in c, "h = 1 had no collapsed encoder")
+
     # Issue 26's table gathers these rows with an RL task's (tools/tasks_summary.py).
     rl_summary = Path(tmp) / "rl.json"
     rl_summary.write_text(json.dumps({"task": {

@@ -2,9 +2,10 @@
 # The whole pipeline in miniature, from a fresh Debian 12 machine (run as root): install, build,
 # tiny data sets on the real solver, pretraining, perception (pretrained vs baseline), a few RL
 # episodes on the real solver (pretrained, baseline and the stationary reference), RL on the
-# synthetic wake (a learning curve in seconds), and the figure gallery. About 20 minutes on 2
-# cores, most of it install and build. Each step prints its number and the time so far; a rerun
-# goes on from the finished data sets.
+# synthetic wake (a learning curve in seconds), and the figure gallery. On 2 free cores from a
+# clean clone: build 5.0 min, steps 3-8 5.2 min (10.2 min in all with the packages present); a
+# fresh machine adds the install (~0.9 GB of Debian packages, ~5 min). Each step prints its
+# number and the time so far; a rerun goes on from the finished data sets.
 #   tools/pipeline.sh [RUN_DIR]        (default runs/pipeline; SKIP_BUILD=1 skips install + build,
 #                                       SYNTHETIC_EPISODES=N shortens step 7)
 set -euo pipefail

@@ -44,6 +44,15 @@ runs="$root/runs/$name"
 bin="$runs/bin"                 # the frozen driver and plugin this campaign runs with
 partial="$root/data/partial/$name"
 
+# The encoder the perception study selects on validation (perception_study.py select,
+# docs/perception-study.md), in the form the RL campaigns' frozen d4eb9d9 reads (it predates the
+# input_mean / input_std tensors and refuses them); WEIGHTS=FILE overrides it.
+selected_weights() {
+  local weights=${WEIGHTS:-$root/data/pretrained/paper-selected/encoder-without-input-tensors.json}
+  [ -f "$weights" ] || { echo "campaign: $weights is missing: run tools/perception_study.py select runs/perception-paper/study --copy-to data/pretrained/paper-selected (or give WEIGHTS=FILE)" >&2; exit 1; }
+  echo "$weights"
+}
+
 command_of() {
   local weights rl
   case "$1" in
@@ -70,15 +79,10 @@ command_of() {
       local tool="/usr/bin/python3 $root/tools/perception_study.py"
       echo "$tool plan $runs/study --plan $root/tools/plans/tasks-paper.json && $tool run $runs/study --driver $bin/driver --jobs 2" ;;
     rl-paperSmall)
-      # The learners take the encoder the perception study selects on validation
-      # (perception_study.py select, docs/perception-study.md), in the form the frozen d4eb9d9
-      # reads (it predates the input_mean / input_std tensors and refuses them); the references started with the
-      # reduced horizon-10 file (only its input standardisation reaches them) and keep it.
+      # The learners take the selected encoder; the references started with the reduced
+      # horizon-10 file (only its input standardisation reaches them) and keep it.
       weights=${WEIGHTS:-$root/data/pretrained/reduced-h10/encoder.json}
-      if [ "${ARMS:-all}" != references ] && [ -z "${WEIGHTS:-}" ]; then
-        weights=$root/data/pretrained/paper-selected/encoder-without-input-tensors.json
-        [ -f "$weights" ] || { echo "campaign: $weights is missing: run tools/perception_study.py select runs/perception-paper/study --copy-to data/pretrained/paper-selected (or give WEIGHTS=FILE)" >&2; exit 1; }
-      fi
+      [ "${ARMS:-all}" = references ] || weights=$(selected_weights) || exit 1
       rl="$bin/driver rl --preset paperSmall --out $runs/out --weights $weights --resume --no-plot"
       case "${ARMS:-all}" in
         # The references need no encoder: one core, one after the other, while the other works.
@@ -89,8 +93,7 @@ command_of() {
         *) echo "campaign: ARMS=${ARMS} (allowed: all, learners, references)" >&2; exit 2 ;;
       esac ;;
     rl-lift-paperSmall)
-      weights=${WEIGHTS:-$root/data/pretrained/paper-selected/encoder-without-input-tensors.json}
-      [ -f "$weights" ] || { echo "campaign: $weights is missing: run tools/perception_study.py select runs/perception-paper/study --copy-to data/pretrained/paper-selected (or give WEIGHTS=FILE)" >&2; exit 1; }
+      weights=$(selected_weights) || exit 1
       rl="$bin/driver rl --preset paperSmall --config $root/tools/plans/rl-lift-fluctuation.json --out $runs/out --weights $weights --resume --no-plot"
       echo "$rl --encoder pretrained --repeats 3 & $rl --encoder baseline --repeats 3 & wait" ;;
     rl-medium-calibration)

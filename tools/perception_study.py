@@ -24,7 +24,8 @@ study; tests pass a tiny plan):
   - the RL campaign's encoder (issue 22 item 5), a rule fixed with the protocol: the paper's
     fine-tuning (protocol `full`, the largest label budget, the first target); the horizon whose
     mean validation MSE over the seeds is lowest, then that horizon's seed with the lowest
-    validation MSE. Validation only: the test sets play no part in it.
+    validation MSE. Validation only: the test sets play no part in it. Collapsed encoders are no
+    candidates (an amendment, docs/perception-study.md).
 A plan may add "targets" (perceive config overrides per perception target, issue 26: each in
 perceive/<target>/) and "pretrained_from" (another study folder whose pretrain/ encoders it uses).
 A job is done when its summary.json exists; pretraining resumes from its checkpoint, an
@@ -284,9 +285,20 @@ def select(args):
         agents = json.loads(s.read_text())["agents"]
         for h in plan["horizons"]:
             validation.setdefault(h, {})[seed] = agents[f"h{h}"]["seeds"][0]["selectedValidationMse"]
-    means = {h: sum(v.values()) / len(v) for h, v in validation.items()}
-    horizon = min(means, key=means.get)
-    seed = min(validation[horizon], key=validation[horizon].get)
+    def choose(candidates):
+        means = {h: sum(v.values()) / len(v) for h, v in candidates.items() if v}
+        horizon = min(means, key=means.get)
+        return means, horizon, min(candidates[horizon], key=candidates[horizon].get)
+
+    # Collapsed encoders are no candidates (amendment of 2026-12-20: the collapsed h = 10 seed 5,
+    # validation MSE 0.27 against 0.016-0.024 for all others, had decided the horizon alone).
+    collapsed = {(h, k) for h in plan["horizons"] for k in plan["seeds"]
+                 if json.loads((pretrain_dir(study, h, k, plan) / "summary.json").read_text())
+                 ["collapse"] < COLLAPSED_BELOW}
+    _, unamended_h, unamended_k = choose(validation)
+    candidates = {h: {k: v for k, v in seeds.items() if (h, k) not in collapsed}
+                  for h, seeds in validation.items()}
+    means, horizon, seed = choose(candidates)
     source = pretrain_dir(study, horizon, seed, plan) / "encoder.json"
     out = Path(args.copy_to)
     out.mkdir(parents=True, exist_ok=True)
@@ -296,13 +308,19 @@ def select(args):
                                         out / "encoder-without-input-tensors.json")
     selection = {
         "rule": f"protocol {protocol}, {units:g} label units, target {target}: the horizon of "
-                "lowest mean validation MSE over the seeds, then its seed of lowest validation MSE",
+                "lowest mean validation MSE over the seeds whose encoder did not collapse, then "
+                "its seed of lowest validation MSE",
         "validationMse": {f"h{h}": {str(k): v for k, v in seeds.items()}
                           for h, seeds in validation.items()},
+        "collapsed": [{"horizon": h, "seed": k} for h, k in sorted(collapsed)],
         "meanValidationMse": {f"h{h}": m for h, m in means.items()},
+        "withCollapsed": {"horizon": unamended_h, "seed": unamended_k},
         "horizon": horizon, "seed": seed, "source": str(source), "sha256": digest,
         "withoutInputTensors": older}
     (out / "selection.json").write_text(json.dumps(selection, indent=1) + "\n")
+    if collapsed:
+        print("left out (collapsed): " + ", ".join(f"h = {h} seed {k}" for h, k in sorted(collapsed))
+              + f"; with them the rule would take h = {unamended_h} seed {unamended_k}")
     print(f"selected h = {horizon} seed {seed} (mean validation MSE "
           + ", ".join(f"h{h} {m:.5g}" for h, m in means.items()) + f"): {out / 'encoder.json'}")
     return 0

@@ -176,11 +176,18 @@ with tempfile.TemporaryDirectory() as tmp:
     val = {h: {k: json.loads((folder / f"perceive/obstacle_y/full_100_seed{k}/summary.json")
                              .read_text())["agents"][f"h{h}"]["seeds"][0]["selectedValidationMse"]
                for k in (1, 2)} for h in (1, 3)}
-    best_h = min(val, key=lambda h: sum(val[h].values()))
-    best_k = min(val[best_h], key=val[best_h].get)
+    def best(candidates):
+        h = min(candidates, key=lambda h: sum(candidates[h].values()) / len(candidates[h]))
+        return h, min(candidates[h], key=candidates[h].get)
+    # h = 3 seed 2 was made collapsed above: no candidate, though the rule with it is reported.
+    unamended = best(val)
+    best_h, best_k = best({1: val[1], 3: {1: val[3][1]}})
     chosen = json.loads((Path(tmp) / "selected/selection.json").read_text())
     check((chosen["horizon"], chosen["seed"]) == (best_h, best_k),
           f"selected {chosen['horizon']}, {chosen['seed']}; expected {best_h}, {best_k} of {val}")
+    check(chosen["collapsed"] == [{"horizon": 3, "seed": 2}] and
+          (chosen["withCollapsed"]["horizon"], chosen["withCollapsed"]["seed"]) == unamended,
+          f"the collapsed encoder left out, the choice with it reported: {chosen}")
     check((Path(tmp) / "selected/encoder.json").read_bytes() ==
           (folder / f"pretrain/h{best_h}_seed{best_k}/encoder.json").read_bytes(),
           "the selected encoder is a copy of that pretraining run's")

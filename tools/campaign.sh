@@ -53,6 +53,16 @@ selected_weights() {
   echo "$weights"
 }
 
+# Another campaign's frozen binaries, for a campaign that must run with the same ones (from its
+# runs/ folder, or from its pack in a fresh checkout).
+borrow_binaries() {
+  if [ -x "$bin/driver" ]; then return; fi
+  mkdir -p "$runs"
+  if [ -x "$root/runs/$1/bin/driver" ]; then cp -a "$root/runs/$1/bin" "$runs/"
+  else tar -xJf "$root/data/partial/$1/bin.tar.xz" -C "$runs"; fi
+  echo "campaign: took $1's frozen binaries ($(cat "$bin/REVISION"))"
+}
+
 command_of() {
   local weights rl
   case "$1" in
@@ -121,11 +131,8 @@ case "$action" in
       tar -xJf "$partial/bin.tar.xz" -C "$runs"
       echo "campaign: unpacked the frozen binaries of $(cat "$bin/REVISION")"
     fi
-    if [ "$name" = tasks-paper ] && [ ! -x "$bin/driver" ]; then
-      # The binaries that made the encoders it fine-tunes.
-      cp -a "$root/runs/perception-paper/bin" "$runs/"
-      echo "campaign: took perception-paper's frozen binaries ($(cat "$bin/REVISION"))"
-    fi
+    # tasks-paper fine-tunes perception-paper's encoders with the binaries that made them.
+    if [ "$name" = tasks-paper ]; then borrow_binaries perception-paper; fi
     if [ -f "$partial/study.tar.xz" ] && [ ! -d "$runs/study" ]; then
       echo "campaign: unpacking $partial/study.tar.xz"
       tar -xJf "$partial/study.tar.xz" -C "$runs"
@@ -145,11 +152,7 @@ case "$action" in
     if [ "$name" = rl-lift-paperSmall ]; then
       # The same developed flow and the same binaries as rl-paperSmall, whose references it uses.
       source_runs="$root/runs/rl-paperSmall" source_partial="$root/data/partial/rl-paperSmall"
-      if [ ! -x "$bin/driver" ]; then
-        if [ -x "$source_runs/bin/driver" ]; then cp -a "$source_runs/bin" "$runs/"
-        else tar -xJf "$source_partial/bin.tar.xz" -C "$runs"; fi
-        echo "campaign: took rl-paperSmall's frozen binaries ($(cat "$bin/REVISION"))"
-      fi
+      borrow_binaries rl-paperSmall
       if [ ! -f "$runs/out/developed/developed.json" ]; then
         mkdir -p "$runs/out"
         if [ -f "$source_runs/out/developed/developed.json" ]; then cp -a "$source_runs/out/developed" "$runs/out/"

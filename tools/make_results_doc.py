@@ -523,6 +523,7 @@ def perception_study_section(page):
         return
     helps = [c for c in cells if c.get("p_holm", 1) < 0.05 and c["ratio"] > 1]
     hurts = [c for c in cells if c.get("p_holm", 1) < 0.05 and c["ratio"] < 1]
+
     def names(cs):
         return ", ".join(f"h {c['horizon']} {c['protocol']} {c['label_units']:g}" for c in cs)
     page.add(f"By the protocol's rule pretraining helps in {len(helps)} of {len(cells)} cells"

@@ -293,8 +293,8 @@ def select(args):
     # Collapsed encoders are no candidates (amendment of 2026-12-20: the collapsed h = 10 seed 5,
     # validation MSE 0.27 against 0.016-0.024 for all others, had decided the horizon alone).
     collapsed = {(h, k) for h in plan["horizons"] for k in plan["seeds"]
-                 if json.loads((pretrain_dir(study, h, k, plan) / "summary.json").read_text())
-                 ["collapse"] < COLLAPSED_BELOW}
+                 if is_collapsed(json.loads((pretrain_dir(study, h, k, plan) / "summary.json")
+                                            .read_text()))}
     _, unamended_h, unamended_k = choose(validation)
     candidates = {h: {k: v for k, v in seeds.items() if (h, k) not in collapsed}
                   for h, seeds in validation.items()}
@@ -378,6 +378,10 @@ def holm(pvalues):
 COLLAPSED_BELOW = 0.01
 
 
+def is_collapsed(pretrain_summary):
+    return pretrain_summary["collapse"] < COLLAPSED_BELOW
+
+
 def read_cells(study, plan):
     """Per (h, protocol, units): the per-seed errors of the pretrained and the baseline arms."""
     cells, pretext = [], []
@@ -390,7 +394,7 @@ def read_cells(study, plan):
                 pretext.append({"horizon": h, "seed": seed, "learned": cos.get("learned"),
                                 "persistence": cos.get("persistence"),
                                 "collapse": summary["collapse"],
-                                "collapsed": summary["collapse"] < COLLAPSED_BELOW,
+                                "collapsed": is_collapsed(summary),
                                 "wall_seconds": summary["wallSeconds"]})
     for target, h, protocol, units in itertools.product(targets_of(plan), plan["horizons"],
                                                         plan["protocols"], plan["label_units"]):
@@ -454,7 +458,7 @@ def analyse(args):
     tasks = [{"name": f"{c['target']} (h = {c['horizon']})", "kind": "perception",
               "metric": c["endpoint"], "pretrained": sum(c["pretrained_mse"]) / len(c["seeds"]),
               "baseline": sum(c["baseline_mse"]) / len(c["seeds"]), "ratio": c["ratio"],
-              "ci95": c["ci95"], "p": c["p"]}
+              "ci95": c["ci95"], "p": c["p"], "seeds": c["seeds"]}
              for c in cells if c["protocol"] == "full"
              and c["label_units"] == max(plan["label_units"])]
     summary = {"study": str(study), "plan": plan, "cells": cells, "pretext": pretext,

@@ -12,13 +12,15 @@ the reward parts every action logs (drag, power, station, lift_std: docs/rl.md),
 action's duration; the summary's keys end in the metric's name (endpoint_cd, stationary_cd, ...).
 References: `stationary` (held on the centreline) and `random` (uniform random actions) runs in
 the same OUT, or in `--references DIR` (another task's runs from the same developed flow: every
-action's logged parts re-score them under this metric), over the same episodes. Tests (scipy.stats.permutation_test, exact):
+action's logged parts re-score them under this metric), over the same episodes.
+Tests (scipy.stats.permutation_test, exact):
   pretrained_vs_baseline   two-sided, difference of the mean endpoints, every split of the
                            pooled runs (C(10, 5) = 252 for 5 + 5)
   <arm>_vs_stationary      two-sided sign-flip test of endpoint - stationary (2^n flips)
   <arm>_vs_random          the same against the mean random endpoint
 The summary holds `runs` (encoder, seed, episodes, actions_per_episode, endpoint_<metric>),
-`references` (stationary_<metric>, random_<metric>), `arms` (mean, std, n per encoder) and `tests` (p).
+`references` (stationary_<metric>, random_<metric>), `arms` (mean, std, n per encoder), `tests`
+(p) and `task` (issue 26's row: see task_row).
 """
 import argparse
 import glob

@@ -18,22 +18,17 @@ from pathlib import Path
 FIELDS = ("name", "kind", "metric", "pretrained", "baseline", "ratio", "ci95", "p")
 
 
+def row(task, path):
+    return {**{k: task[k] for k in FIELDS}, "seeds": task["seeds"], "source": str(path)}
+
+
 def perception_rows(path):
     s = json.loads(Path(path).read_text())
-    cells = {(c["target"], c["horizon"]): c for c in s["cells"]
-             if c["protocol"] == "full" and c["label_units"] == max(s["plan"]["label_units"])}
-    rows = []
-    for t in s["tasks"]:
-        target, h = t["name"].rsplit(" (h = ", 1)
-        seeds = cells[(target, int(h.rstrip(")")))]["seeds"]
-        rows.append({**{k: t[k] for k in FIELDS}, "seeds": seeds, "source": str(path)})
-    return rows, bool(s["complete"])
+    return [row(t, path) for t in s["tasks"]], bool(s["complete"])
 
 
 def rl_rows(path):
-    s = json.loads(Path(path).read_text())
-    t = s["task"]
-    return [{**{k: t[k] for k in FIELDS}, "seeds": t["seeds"], "source": str(path)}]
+    return [row(json.loads(Path(path).read_text())["task"], path)]
 
 
 def main():

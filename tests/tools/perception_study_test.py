@@ -195,10 +195,10 @@ with tempfile.TemporaryDirectory() as tmp:
     # same as the original: driver infer over a data set gives the same numbers to the bit.
     import h5py  # noqa: E402  (Debian's python3-h5py, as the other tools)
     outputs = []
-    for name in ("encoder.json", "encoder-without-input-tensors.json"):
+    for name, tensors in (("encoder.json", True), ("encoder-without-input-tensors.json", False)):
         weights = Path(tmp) / "selected" / name
-        check("input_mean" not in json.loads(weights.read_text()) or name == "encoder.json",
-              f"{name}: input tensors")
+        check(("input_mean" in json.loads(weights.read_text())) == tensors,
+              f"{name}: input tensors {'expected' if tensors else 'not expected'}")
         infer = Path(tmp) / f"infer-{name}.h5"
         r = subprocess.run([driver, "infer", "--weights", str(weights), "--data",
                             str(root / "data/reduced/test2.h5"), "--out", str(infer),

@@ -21,7 +21,9 @@
 #                    h in {1, 10}, then fine-tuning 3 protocols x 3 label budgets x 5 seeds, 2 jobs;
 #                    `pack` keeps the study folder without the fine-tuned weights
 #   tasks-paper      issue 26's perception targets (tools/plans/tasks-paper.json) on data/paper/
-#                    with perception-paper's encoders and frozen binaries, 2 jobs; packed as a study
+#                    with perception-paper's encoders, 2 jobs; packed as a study. It freezes its
+#                    own binaries: after 65b3546 the probe computes its hidden states once
+#                    (several times quicker), and the full protocol's runs are the same to the bit
 #   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the encoder the
 #                    perception study selects, data/pretrained/paper-selected) and baseline,
 #                    5 seeds each, one process per core; then the random (3 seeds) and
@@ -131,8 +133,6 @@ case "$action" in
       tar -xJf "$partial/bin.tar.xz" -C "$runs"
       echo "campaign: unpacked the frozen binaries of $(cat "$bin/REVISION")"
     fi
-    # tasks-paper fine-tunes perception-paper's encoders with the binaries that made them.
-    if [ "$name" = tasks-paper ]; then borrow_binaries perception-paper; fi
     if [ -f "$partial/study.tar.xz" ] && [ ! -d "$runs/study" ]; then
       echo "campaign: unpacking $partial/study.tar.xz"
       tar -xJf "$partial/study.tar.xz" -C "$runs"

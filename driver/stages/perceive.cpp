@@ -2,10 +2,12 @@
 // the same batches, scored on validation and the tests, and the summary of their errors.
 #include "driver/stages/perceive.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <memory>
 #include <sstream>
 
@@ -29,10 +31,21 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kEvaluationBatch = 256;
 const char* kHead = "perception";
 
+// The hidden states of a probe's windows. With the encoder and the GRU frozen (trainEncoder
+// false) a window's state never changes, so it is computed once instead of at every step and
+// every evaluation. A state computed in another batch agrees to float rounding, not to the bit
+// (the product kernels' tails sum in another order: tests/learning/network_test.cpp), so a probe
+// run with them is an equally exact run, not a bit-copy of one without them.
+struct FrozenFeatures {
+  Mat<float> training;                               // column s - firstStart: window s
+  std::map<const Labelled*, Mat<float>> evaluation;  // a scored set's windows, in its order
+};
+
 struct Agent {
   std::string name;
   std::unique_ptr<learning::PerceptionNet<float>> net;
   std::unique_ptr<learning::Adam<float>> adam;
+  std::unique_ptr<FrozenFeatures> frozen;  // null while the encoder trains
   double lossSum = 0;
   int lossN = 0;
   double lastTrainMse = 0, lastTestMse = 0;
@@ -43,15 +56,23 @@ struct Agent {
   json selectedPredictions;
 };
 
+// The hidden states of the windows data.starts[i .. i + n).
+Mat<float> hiddenOf(const learning::PerceptionNet<float>& net, const Labelled& data, size_t i,
+                    size_t n, int window) {
+  const std::vector<int> part(data.starts.begin() + long(i), data.starts.begin() + long(i + n));
+  return net.hidden_infer(learning::make_window_batch(data.series->p, part, window));
+}
+
 // Mean squared error in the target's units; `prediction` receives each window's estimate.
+// `frozen`: the windows' hidden states, computed once (FrozenFeatures), instead of here.
 double score(const learning::PerceptionNet<float>& net, const Labelled& data, const PerceiveData& d,
-             int window, std::vector<double>* prediction) {
+             int window, std::vector<double>* prediction, const Mat<float>* frozen = nullptr) {
   double sum = 0;
   for (size_t i = 0; i < data.starts.size(); i += kEvaluationBatch) {
     const size_t n = std::min<size_t>(kEvaluationBatch, data.starts.size() - i);
-    const std::vector<int> part(data.starts.begin() + long(i), data.starts.begin() + long(i + n));
-    const auto batch = learning::make_window_batch(data.series->p, part, window);
-    const Mat<float> y = net.head_infer(kHead, net.hidden_infer(batch));
+    const Mat<float> h = frozen ? Mat<float>(frozen->middleCols(Eigen::Index(i), Eigen::Index(n)))
+                                : hiddenOf(net, data, i, n, window);
+    const Mat<float> y = net.head_infer(kHead, h);
     for (size_t b = 0; b < n; ++b) {
       double estimate = double(y(0, Eigen::Index(b)));
       if (d.labelStd != 1 || d.labelMean != 0) estimate = estimate * d.labelStd + d.labelMean;
@@ -100,11 +121,44 @@ std::vector<Agent> makeAgents(const PerceiveConfig& c, const PerceiveOptions& op
   return agents;
 }
 
+// The frozen features of a probe's agent (see FrozenFeatures): the training windows in slices
+// of kEvaluationBatch consecutive ones, each scored set in the slices `score` takes.
+std::unique_ptr<FrozenFeatures> freezeFeatures(const learning::PerceptionNet<float>& net,
+                                               const PerceiveData& d, const PerceiveConfig& c) {
+  auto f = std::make_unique<FrozenFeatures>();
+  Labelled training;
+  training.series = &d.train;
+  for (int s = d.firstStart; s <= d.lastStart; ++s) training.starts.push_back(s);
+  std::vector<std::pair<const Labelled*, Mat<float>*>> sets = {{&training, &f->training}};
+  for (const Labelled* data : {&d.trainEval, &d.validation})
+    sets.push_back({data, &f->evaluation[data]});
+  for (const Labelled& t : d.testData) sets.push_back({&t, &f->evaluation[&t]});
+  for (auto [data, h] : sets) {
+    h->resize(net.config().hidden, Eigen::Index(data->starts.size()));
+    for (size_t i = 0; i < data->starts.size(); i += kEvaluationBatch) {
+      const size_t n = std::min<size_t>(kEvaluationBatch, data->starts.size() - i);
+      h->middleCols(Eigen::Index(i), Eigen::Index(n)) = hiddenOf(net, *data, i, n, c.window);
+    }
+  }
+  return f;
+}
+
+// Columns `starts` - first of the frozen training states.
+Mat<float> frozenBatch(const FrozenFeatures& f, const std::vector<int>& starts, int first) {
+  Mat<float> h(f.training.rows(), Eigen::Index(starts.size()));
+  for (size_t b = 0; b < starts.size(); ++b)
+    h.col(Eigen::Index(b)) = f.training.col(starts[b] - first);
+  return h;
+}
+
 // One optimiser step of one agent on a batch; returns the batch MSE (of the head's labels).
 double trainStep(Agent& a, const learning::WindowBatch<float>& batch, const Mat<float>& labels,
-                 const PerceiveConfig& c, int step) {
+                 const std::vector<int>& starts, const PerceiveData& d, const PerceiveConfig& c,
+                 int step) {
   a.adam->zero_grad();
-  const Mat<float> h = c.trainEncoder ? a.net->hidden(batch) : a.net->hidden_infer(batch);
+  const Mat<float> h = c.trainEncoder ? a.net->hidden(batch)
+                       : a.frozen     ? frozenBatch(*a.frozen, starts, d.firstStart)
+                                      : a.net->hidden_infer(batch);
   Mat<float> dy;
   const float loss = learning::mse(a.net->head(kHead, h), labels, &dy);
   if (!std::isfinite(loss))
@@ -123,19 +177,22 @@ json evaluateAgent(Agent& a, const PerceiveData& d, const PerceiveConfig& c, int
   json line = {{"step", step}, {"agent", a.name}, {"seed", seed}, {"epoch", epoch}};
   line["train_loss"] = a.lossN ? json(a.lossSum / a.lossN) : json(nullptr);
   a.lossSum = 0, a.lossN = 0;
-  a.lastTrainMse = score(*a.net, d.trainEval, d, c.window, nullptr);
+  const auto frozenOf = [&](const Labelled& data) {
+    return a.frozen ? &a.frozen->evaluation.at(&data) : nullptr;
+  };
+  a.lastTrainMse = score(*a.net, d.trainEval, d, c.window, nullptr, frozenOf(d.trainEval));
   line["train_mse"] = a.lastTrainMse;
   line["train_rmse"] = std::sqrt(a.lastTrainMse);
   double validation = kInf;
   if (!d.validation.starts.empty()) {
-    validation = score(*a.net, d.validation, d, c.window, nullptr);
+    validation = score(*a.net, d.validation, d, c.window, nullptr, frozenOf(d.validation));
     line["validation_mse"] = validation;
   }
   json mse = json::object(), rmse = json::object(), pred = json::object();
   double mean = 0;
   for (size_t t = 0; t < d.testData.size(); ++t) {
     std::vector<double> p;
-    const double e = score(*a.net, d.testData[t], d, c.window, &p);
+    const double e = score(*a.net, d.testData[t], d, c.window, &p, frozenOf(d.testData[t]));
     mse[d.tests[t].name] = e;
     rmse[d.tests[t].name] = std::sqrt(e);
     pred[d.tests[t].name] = p;
@@ -290,6 +347,8 @@ class PerceiveRun {
   void trainSeed(int k) {
     const std::uint64_t seed = config_.seed + std::uint64_t(k);
     std::vector<Agent> agents = makeAgents(config_, o_, d_, seed);
+    if (!config_.trainEncoder && o_.freezeProbeFeatures)
+      for (Agent& a : agents) a.frozen = freezeFeatures(*a.net, d_, config_);
     learning::Rng rng(seed ^ 0xD1B54A32D192ED03ULL);
     BatchSchedule schedule(d_.firstStart, d_.lastStart, config_.batchSize / config_.chunks,
                            config_.chunks);
@@ -302,9 +361,14 @@ class PerceiveRun {
     evaluateAll(0);
     for (int step = 1; step <= config_.steps; ++step) {
       const std::vector<int> starts = schedule.next(rng);
-      const auto batch = learning::make_window_batch(d_.train.p, starts, config_.window);
+      const bool allFrozen = std::all_of(agents.begin(), agents.end(),
+                                         [](const Agent& a) { return a.frozen != nullptr; });
+      const auto batch = allFrozen
+                             ? learning::WindowBatch<float>{}
+                             : learning::make_window_batch(d_.train.p, starts, config_.window);
       const Mat<float> labels = batchLabels(starts);
-      for (Agent& a : agents) a.lossSum += trainStep(a, batch, labels, config_, step), ++a.lossN;
+      for (Agent& a : agents)
+        a.lossSum += trainStep(a, batch, labels, starts, d_, config_, step), ++a.lossN;
       if (step % config_.evalEvery == 0 || step == config_.steps) {
         evaluateAll(step);
         showProgress(agents, seed, step, (long long)k * config_.steps + step, schedule.epoch());

@@ -82,6 +82,9 @@ struct PerceiveOptions {
   bool plot = true;
   std::vector<std::string> commandLine;
   std::ostream* progress = nullptr;  // nullptr: std::cerr
+  // A probe (trainEncoder false) computes its windows' hidden states once (the same log to the
+  // bit, a fraction of the work); false computes them at every step, as before they were kept.
+  bool freezeProbeFeatures = true;
 };
 
 struct PerceiveAgentResult {

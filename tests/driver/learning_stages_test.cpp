@@ -460,6 +460,61 @@ TEST(Perceive, PretrainedAgentsShareOneBaselineAndItsBatches) {
             std::string::npos);
 }
 
+// The probe (trainEncoder false) trains only its head, on hidden states it computes once: the
+// pretrained encoder and GRU stay as they were to the bit, the head learns, and the run agrees
+// with one that computes the states at every step to float rounding (the first evaluation, before
+// any step, to the bit: it scores the same slices).
+TEST(Perceive, AProbeTrainsOnlyItsHeadOnStatesComputedOnce) {
+  TempFolder folder;
+  writeWave(folder.file("train.h5"), 400, 0.3);
+  writeWave(folder.file("test1.h5"), 120, 2.1);
+  std::ostringstream log;
+  runPretrain(pretrainOptions(folder.file("train.h5"), folder.file("pre"),
+                              writeConfig(folder, "pretrain.json", tinyPretrainConfig()), log));
+  const std::string weights = folder.file("pre/encoder.json");
+  PerceiveOptions o;
+  o.train = folder.file("train.h5");
+  o.tests = {folder.file("test1.h5")};
+  o.plot = false;
+  o.progress = &log;
+  json config = tinyPerceiveConfig();
+  config["seeds"] = 1;
+  config["trainEncoder"] = false;
+  o.configPath = writeConfig(folder, "perceive.json", config);
+  o.pretrained = parsePretrainedAgents({weights});
+  o.out = folder.file("once");
+  const PerceiveResult once = runPerceive(o);
+  o.freezeProbeFeatures = false;
+  o.out = folder.file("every-step");
+  const PerceiveResult everyStep = runPerceive(o);
+
+  const json before = learning::read_json_file(weights);
+  const json after = learning::read_json_file(folder.file("once/pretrained_seed1.json"));
+  int frozenTensors = 0;
+  for (const auto& [key, tensor] : before.items())
+    if (key.rfind("encoder.", 0) == 0 || key.rfind("gru.", 0) == 0) {
+      EXPECT_EQ(tensor["data"], after[key]["data"]) << key;
+      ++frozenTensors;
+    }
+  EXPECT_GE(frozenTensors, 12);
+  const auto lines = readJsonLines(folder.file("once/log.jsonl"));
+  const auto reference = readJsonLines(folder.file("every-step/log.jsonl"));
+  ASSERT_EQ(lines.size(), reference.size());
+  for (const std::string agent : {"pretrained", "baseline"}) {
+    const auto mine = linesOf(lines, agent, 1), theirs = linesOf(reference, agent, 1);
+    ASSERT_EQ(mine.size(), 4u);
+    EXPECT_EQ(mine[0], theirs[0]) << agent;
+    for (size_t i = 1; i < mine.size(); ++i)
+      EXPECT_NEAR(mine[i]["test_mse_mean"].get<double>(), theirs[i]["test_mse_mean"].get<double>(),
+                  1e-4 * theirs[i]["test_mse_mean"].get<double>())
+          << agent << " at step " << mine[i]["step"];
+    EXPECT_NEAR(once.agents.at(agent).minTestMse[0], everyStep.agents.at(agent).minTestMse[0],
+                1e-4 * everyStep.agents.at(agent).minTestMse[0]);
+  }
+  EXPECT_LT(once.agents.at("pretrained").minTestMse[0],
+            0.5 * linesOf(lines, "pretrained", 1)[0]["test_mse_mean"].get<double>());
+}
+
 TEST(Perceive, EachTargetFollowsItsDefinitionAndIsLearned) {
   TempFolder folder;
   writeWave(folder.file("train.h5"), 600, 0.3);

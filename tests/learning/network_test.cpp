@@ -1,5 +1,5 @@
 // The whole perception network: gradient checks of network + pretraining loss in each target
-// mode, shared-frame batches against plain ones, input gradients (sensitivity), 
+// mode, shared-frame batches against plain ones, input gradients (sensitivity),
 // state_dict names, heads, losses.
 #include <gtest/gtest.h>
 
@@ -316,6 +316,29 @@ TEST(Threads, GradientsAreBitIdenticalForOneAndTwoThreads) {
   }
   set_num_threads(2);
   for (size_t i = 0; i < grads[0].size(); ++i) EXPECT_EQ(grads[0][i], grads[1][i]) << i;
+}
+
+// A window's hidden state does not depend on the other windows of its batch: the perceive
+// stage's probe computes each window's state once, in batches of consecutive windows, and reuses
+// it in its training batches (driver/stages/perceive.cpp, FrozenFeatures). To float rounding, not
+// to the bit: where a column falls in a product's blocks decides the kernel that sums it.
+TEST(PerceptionNet, AWindowsHiddenStateIsTheSameInAnyBatch) {
+  const Mat<float> series = wave_series<float>(1200, 41);
+  PerceptionNet<float> net(PerceptionConfig{}, 42);
+  Rng rng(43);
+  std::vector<int> consecutive(256);
+  for (int b = 0; b < 256; ++b) consecutive[size_t(b)] = 700 + b;
+  const Mat<float> c = net.hidden_infer(make_window_batch(series, consecutive, 100));
+  for (int size : {1, 2, 13, 64, 256}) {
+    std::vector<int> scattered(static_cast<size_t>(size));
+    for (int& s : scattered) s = 700 + static_cast<int>(rng.below(256));
+    const Mat<float> s = net.hidden_infer(make_window_batch(series, scattered, 100));
+    for (int b = 0; b < size; ++b) {
+      const Mat<float> expected = c.col(scattered[size_t(b)] - 700);
+      EXPECT_LT((s.col(b) - expected).norm(), 1e-6 * expected.norm())
+          << "batch of " << size << ", window " << b;
+    }
+  }
 }
 
 }  // namespace

@@ -400,14 +400,18 @@ TEST(Perceive, LabelBudgetAndValidationSliceSelectTheReportedStep) {
             std::string::npos);
 }
 
-TEST(Perceive, PretrainedAgentsShareOneBaselineAndItsBatches) {
-  TempFolder folder;
+// A pretrained encoder (returned: its weights file) on a wave train set, and a test set beside it.
+std::string pretrainOnWaves(TempFolder& folder, std::ostringstream& log) {
   writeWave(folder.file("train.h5"), 400, 0.3);
   writeWave(folder.file("test1.h5"), 120, 2.1);
-  std::ostringstream log;
   runPretrain(pretrainOptions(folder.file("train.h5"), folder.file("pre"),
                               writeConfig(folder, "pretrain.json", tinyPretrainConfig()), log));
-  const std::string weights = folder.file("pre/encoder.json");
+  return folder.file("pre/encoder.json");
+}
+
+// perceive on pretrainOnWaves' sets, without figures, one seed of the tiny config with `changes`;
+// the agents and the output folder are the test's.
+PerceiveOptions perceiveOnWaves(TempFolder& folder, std::ostringstream& log, const json& changes) {
   PerceiveOptions o;
   o.train = folder.file("train.h5");
   o.tests = {folder.file("test1.h5")};
@@ -415,8 +419,17 @@ TEST(Perceive, PretrainedAgentsShareOneBaselineAndItsBatches) {
   o.progress = &log;
   json config = tinyPerceiveConfig();
   config["seeds"] = 1;
-  config["encoderLearningRate"] = 1e-12;  // the encoder and GRU stay as pretrained
+  config.update(changes);
   o.configPath = writeConfig(folder, "perceive.json", config);
+  return o;
+}
+
+TEST(Perceive, PretrainedAgentsShareOneBaselineAndItsBatches) {
+  TempFolder folder;
+  std::ostringstream log;
+  const std::string weights = pretrainOnWaves(folder, log);
+  // encoderLearningRate 1e-12: the encoder and GRU stay as pretrained
+  PerceiveOptions o = perceiveOnWaves(folder, log, {{"encoderLearningRate", 1e-12}});
   o.pretrained = parsePretrainedAgents({weights});
   o.out = folder.file("one");
   runPerceive(o);
@@ -466,21 +479,9 @@ TEST(Perceive, PretrainedAgentsShareOneBaselineAndItsBatches) {
 // any step, to the bit: it scores the same slices).
 TEST(Perceive, AProbeTrainsOnlyItsHeadOnStatesComputedOnce) {
   TempFolder folder;
-  writeWave(folder.file("train.h5"), 400, 0.3);
-  writeWave(folder.file("test1.h5"), 120, 2.1);
   std::ostringstream log;
-  runPretrain(pretrainOptions(folder.file("train.h5"), folder.file("pre"),
-                              writeConfig(folder, "pretrain.json", tinyPretrainConfig()), log));
-  const std::string weights = folder.file("pre/encoder.json");
-  PerceiveOptions o;
-  o.train = folder.file("train.h5");
-  o.tests = {folder.file("test1.h5")};
-  o.plot = false;
-  o.progress = &log;
-  json config = tinyPerceiveConfig();
-  config["seeds"] = 1;
-  config["trainEncoder"] = false;
-  o.configPath = writeConfig(folder, "perceive.json", config);
+  const std::string weights = pretrainOnWaves(folder, log);
+  PerceiveOptions o = perceiveOnWaves(folder, log, {{"trainEncoder", false}});
   o.pretrained = parsePretrainedAgents({weights});
   o.out = folder.file("once");
   const PerceiveResult once = runPerceive(o);

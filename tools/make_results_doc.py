@@ -517,6 +517,17 @@ def perception_study_section(page):
         "h", "protocol", "label units", "seeds", "baseline MSE", "pretrained MSE", "ratio",
         "95% CI", "p (t)", "p (Holm)", "ratio of minima"]
         + (["ratio without collapsed encoders"] if collapsed else []), rows, [rel(path)])
+    cost = s.get("cost")
+    if cost:
+        pre = cost["pretrain"]
+        parts = [f"pretraining {pre['runs']} runs, {pre['core_hours']:.1f} core-hours"
+                 + (f" ({pre['minutes_per_run']:.0f} min a run)" if pre["runs"] else "")]
+        parts += [(f"{c['target']} " if several else "")
+                  + f"{c['protocol']} at {c['label_units']:g} units {c['runs']} runs, "
+                  f"{c['minutes_per_run']:.0f} min a run" for c in cost["perceive"]]
+        page.add(f"Cost of the finished runs, each on one core: {'; '.join(parts)}; "
+                 f"{cost['core_hours']:.1f} core-hours in all (a fine-tuning run trains every "
+                 "arm: the pretrained agent of each h and the baseline).")
     if not s["complete"]:
         page.add("The study is not finished: the verdict by the protocol's rule (Holm p < 0.05) "
                  "waits for every seed of every cell; the cells above are partial.")

@@ -462,7 +462,7 @@ def analyse(args):
              for c in cells if c["protocol"] == "full"
              and c["label_units"] == max(plan["label_units"])]
     summary = {"study": str(study), "plan": plan, "cells": cells, "pretext": pretext,
-               "tasks": tasks,
+               "tasks": tasks, "cost": cost_of(raw, pretext, plan),
                "paper_ratio": plan["paper_ratio"],
                "complete": all(len(c["seeds"]) == len(plan["seeds"]) for c in raw)}
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
@@ -470,6 +470,22 @@ def analyse(args):
     if not args.no_plot:
         plot(summary, study, plan, out)
     return 0
+
+
+def cost_of(raw, pretext, plan):
+    """Wall time of the finished runs, each counted once: pretraining, and per (target, protocol,
+    budget) the perceive runs (each trains every h's arm and the baseline, so every h's cell holds
+    the same runs: the first h's are counted). Core-hours, as each run takes one core."""
+    first = plan["horizons"][0]
+    perceive = [{"target": c["target"], "protocol": c["protocol"], "label_units": c["label_units"],
+                 "runs": len(c["seeds"]), "core_hours": c["wall_seconds"] / 3600,
+                 "minutes_per_run": c["wall_seconds"] / 60 / len(c["seeds"])}
+                for c in raw if c["horizon"] == first and c["seeds"]]
+    seconds = [p["wall_seconds"] for p in pretext]
+    pretrain = {"runs": len(seconds), "core_hours": sum(seconds) / 3600,
+                "minutes_per_run": sum(seconds) / 60 / len(seconds) if seconds else None}
+    return {"pretrain": pretrain, "perceive": perceive,
+            "core_hours": pretrain["core_hours"] + sum(c["core_hours"] for c in perceive)}
 
 
 def table(summary):

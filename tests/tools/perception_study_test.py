@@ -130,6 +130,14 @@ with tempfile.TemporaryDirectory() as tmp:
     check(len(summary["pretext"]) == 4 and all(len(p["persistence"]) == 2
                                                for p in summary["pretext"]),
           "pretext cosines beside persistence for every pretraining run")
+    # The cost counts each run once: a perceive run serves every h's cell.
+    walls = [json.loads(f.read_text())["wallSeconds"]
+             for f in sorted(folder.glob("*/**/summary.json"))]
+    cost = summary["cost"]
+    check(cost["pretrain"]["runs"] == 4 and len(cost["perceive"]) == 2 * 2 * 2,
+          f"cost rows {cost['pretrain']['runs']}, {len(cost['perceive'])}")
+    check(sum(c["runs"] for c in cost["perceive"]) == len(walls) - 4 and
+          near(cost["core_hours"] * 3600, sum(walls)), f"cost {cost['core_hours']} h of {walls} s")
     for png in ("ratio_vs_budget.png", "loss_curves.png", "trajectories.png"):
         check((out / png).exists() and (out / png).stat().st_size > 10000, png)
 

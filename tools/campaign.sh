@@ -122,6 +122,13 @@ end_time() { /usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv
 
 case "$action" in
   start)
+    # tasks-paper fine-tunes perception-paper's encoders: in a fresh checkout, from its pack.
+    if [ "$name" = tasks-paper ] && [ ! -d "$root/runs/perception-paper/study" ] &&
+       [ -f "$root/data/partial/perception-paper/study.tar.xz" ]; then
+      mkdir -p "$root/runs/perception-paper"
+      tar -xJf "$root/data/partial/perception-paper/study.tar.xz" -C "$root/runs/perception-paper"
+      echo "campaign: unpacked perception-paper's study (its encoders) from its pack"
+    fi
     cmd=$(command_of "$name")
     if [ -f "$runs/pid" ] && kill -0 "$(cat "$runs/pid")" 2>/dev/null; then
       echo "campaign: $name runs already (pid $(cat "$runs/pid"))"; exit 0

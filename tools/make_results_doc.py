@@ -567,6 +567,11 @@ def rl_campaign_section(page):
     tests = ", ".join(f"{name} p = {fmt(t['p'], 3)}" for name, t in s["tests"].items())
     page.add(f"References: stationary {fmt(refs[f'stationary_{metric}'])}, random "
              f"{fmt(refs[f'random_{metric}'])}. Exact tests: {tests or 'none yet'}.")
+    per_action = s.get("per_action")
+    if per_action and per_action["arms"]:
+        arms = ", ".join(f"{e} {fmt(v)}" for e, v in sorted(per_action["arms"].items()))
+        page.add(f"Also the {per_action['definition']}: {arms}; pretrained "
+                 f"vs baseline p = {fmt(per_action['pretrained_vs_baseline_p'], 3)}.")
     figure = path.parent / "campaign.png"
     if figure.exists():
         page.add(f"![mean +- std per encoder against episode](../{rel(figure)})")

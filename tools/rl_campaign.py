@@ -18,9 +18,12 @@ Tests (scipy.stats.permutation_test, exact):
                            pooled runs (C(10, 5) = 252 for 5 + 5)
   <arm>_vs_stationary      two-sided sign-flip test of endpoint - stationary (2^n flips)
   <arm>_vs_random          the same against the mean random endpoint
-The summary holds `runs` (encoder, seed, episodes, actions_per_episode, endpoint_<metric>),
-`references` (stationary_<metric>, random_<metric>), `arms` (mean, std, n per encoder), `tests`
-(p) and `task` (issue 26's row: see task_row).
+The summary holds `runs` (encoder, seed, episodes, actions_per_episode, endpoint_<metric>,
+per_action_<metric>), `references` (stationary_<metric>, random_<metric>), `arms` (mean, std, n
+per encoder), `tests` (p), `task` (issue 26's row: see task_row) and `per_action`: secondary and
+descriptive, the mean of the reward part over the same actions with each action alike, which is
+what PPO optimises (an action's reward is its move's mean, whatever the move's duration), beside
+the time-weighted endpoint, which is what is scored.
 """
 import argparse
 import glob
@@ -58,6 +61,22 @@ def endpoint(lines, first, last, metric="cd"):
     if len(chosen) < last - first + 1:
         return None
     return sum(v * w for v, w in chosen) / sum(w for _, w in chosen)
+
+
+# The reward part an action's reward is made of, per metric (cd: the drag part, -reward).
+REWARD_PART = {"cd": "drag", "drag": "drag", "power": "power", "station": "station",
+               "lift_std": "lift_std"}
+
+
+def per_action(lines, first, last, metric="cd"):
+    """Mean of the metric's reward part over the actions of episodes first..last, each action
+    alike: the quantity the reward (one number an action, whatever its duration) optimises,
+    beside the time-weighted endpoint, which is what is scored."""
+    chosen = [l for l in lines if first <= l["episode"] <= last]
+    if len(chosen) < last - first + 1:
+        return None
+    values = [a["reward_parts"][REWARD_PART[metric]] for l in chosen for a in l["actions"]]
+    return sum(values) / len(values)
 
 
 def difference_of_means(x, y, axis=-1):
@@ -103,7 +122,9 @@ def campaign(out, first, last, metric="cd", references=None):
         encoder, seed = lines[0]["encoder"], lines[0]["seed"]
         runs.append({"encoder": encoder, "seed": seed, "episodes": len(lines),
                      "actions_per_episode": len(lines[0]["actions"]),
-                     key: endpoint(lines, first, last, metric), "dir": os.path.dirname(log)})
+                     key: endpoint(lines, first, last, metric),
+                     f"per_action_{metric}": per_action(lines, first, last, metric),
+                     "dir": os.path.dirname(log)})
         curves.setdefault(encoder, []).append([episode_value(l, metric)[0] for l in lines])
     by = {}
     for r in runs:
@@ -122,13 +143,24 @@ def campaign(out, first, last, metric="cd", references=None):
         if by.get(arm):
             tests[f"{arm}_vs_stationary"] = {"p": sign_flip_p(by[arm], stationary)}
             tests[f"{arm}_vs_random"] = {"p": sign_flip_p(by[arm], random_cd)}
+    # Secondary, descriptive: the per-action mean, what the reward optimises.
+    secondary = {}
+    for r in runs:
+        if r[f"per_action_{metric}"] is not None:
+            secondary.setdefault(r["encoder"], []).append(r[f"per_action_{metric}"])
+    per_action_summary = {
+        "definition": f"mean of the reward part {REWARD_PART[metric]} over the actions of these "
+                      "episodes, each action alike (what the reward optimises; secondary)",
+        "arms": {e: float(np.mean(v)) for e, v in secondary.items()},
+        "pretrained_vs_baseline_p": permutation_p(secondary.get("pretrained", []),
+                                                  secondary.get("baseline", []))}
     summary = {"task": task_row(runs, key, metric, tests),
                "endpoint": {"first_episode": first, "last_episode": last, "metric": metric,
                             "definition": f"time-weighted {METRICS[metric]} over these episodes"},
                "runs": [{k: v for k, v in r.items() if k != "dir"} for r in runs],
                "references": {f"stationary_{metric}": stationary, f"random_{metric}": random_cd,
                               "from": references or out},
-               "arms": arms, "tests": tests}
+               "arms": arms, "tests": tests, "per_action": per_action_summary}
     return summary, curves
 
 

@@ -21,10 +21,11 @@ def write_run(out, encoder, seed, cds, durations, lift=None):
     lift = lift or [0.0] * len(cds)
     with open(os.path.join(folder, "log.jsonl"), "w") as f:
         for k, (cd, duration) in enumerate(zip(cds, durations), start=1):
+            # The drag parts: cd - 0.1 and cd + 0.1, so an episode's per-action mean is cd.
             actions = [{"t_start": t, "t_end": t + duration / 4,
-                        "reward_parts": {"lift_std": lift[k - 1]}},
+                        "reward_parts": {"lift_std": lift[k - 1], "drag": cd - 0.1}},
                        {"t_start": t + duration / 4, "t_end": t + duration,
-                        "reward_parts": {"lift_std": 2 * lift[k - 1]}}]
+                        "reward_parts": {"lift_std": 2 * lift[k - 1], "drag": cd + 0.1}}]
             line = {"episode": k, "encoder": encoder, "seed": seed, "mean_cd": cd,
                     "t_start": t, "t_end": t + duration, "actions": actions}
             t += duration
@@ -52,6 +53,12 @@ with tempfile.TemporaryDirectory() as out:
     pretrained0 = [r for r in summary["runs"] if r["encoder"] == "pretrained" and r["seed"] == 0]
     check(abs(pretrained0[0]["endpoint_cd"] - (0.40 * 10 + 0.50 * 30) / 40) < 1e-12,
           f"time-weighted endpoint {pretrained0[0]['endpoint_cd']}")
+    # Each action alike: episodes 3 and 4 weigh the same although 4 lasts three times longer.
+    check(abs(pretrained0[0]["per_action_cd"] - (0.40 + 0.50) / 2) < 1e-12,
+          f"per-action mean {pretrained0[0]['per_action_cd']}")
+    check(abs(summary["per_action"]["arms"]["baseline"] - (0.62 + 0.72) / 2) < 1e-12 and
+          abs(summary["per_action"]["pretrained_vs_baseline_p"] - 2 / 252) < 1e-12,
+          f"per-action summary {summary['per_action']}")
     short = [r for r in summary["runs"] if r["encoder"] == "random" and r["seed"] == 1]
     check(short[0]["endpoint_cd"] is None, "a run without the window has no endpoint")
     check(abs(summary["references"]["stationary_cd"] - 0.6) < 1e-12, "stationary reference")

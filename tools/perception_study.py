@@ -239,6 +239,36 @@ def run(args):
     return 1 if failed else 0
 
 
+def kind_of(job):
+    """A job's name without its seed (jobs of one kind take about the same time), and its label
+    budget (a fine-tuning job's time depends on it more than on the protocol)."""
+    kind = job["name"].rsplit(" seed ", 1)[0]  # "[target: ]perceive PROTOCOL U units"
+    target, _, rest = kind.rpartition(": ")
+    return kind, f"{target} {rest.split(' ', 2)[-1]}" if rest.startswith("perceive ") else kind
+
+
+def estimate_left(jobs):
+    """(jobs left, core-seconds they should take, how many of them were timed only by finished
+    jobs of the same label budget, how many not at all). A job left is timed by the mean wall time
+    of the finished jobs of its kind, else of its label budget's (other protocols)."""
+    by_kind, by_budget = {}, {}
+    for j in jobs:
+        if done(j["folder"]):
+            seconds = json.loads((Path(j["folder"]) / "summary.json").read_text())["wallSeconds"]
+            kind, budget = kind_of(j)
+            by_kind.setdefault(kind, []).append(seconds)
+            by_budget.setdefault(budget, []).append(seconds)
+    left = [j for j in jobs if not done(j["folder"])]
+    seconds, rough, untimed = 0.0, 0, 0
+    for j in left:
+        kind, budget = kind_of(j)
+        walls = by_kind.get(kind) or by_budget.get(budget)
+        rough += kind not in by_kind and walls is not None
+        untimed += walls is None
+        seconds += sum(walls) / len(walls) if walls else 0.0
+    return len(left), seconds, rough, untimed
+
+
 def status(args):
     study = Path(args.study)
     plan = load_plan(study)
@@ -246,6 +276,11 @@ def status(args):
     finished = [j for j in jobs if done(j["folder"])]
     started = [j for j in jobs if Path(j["folder"]).exists() and not done(j["folder"])]
     print(f"study {study}: {len(finished)}/{len(jobs)} jobs done, {len(started)} started")
+    left, seconds, rough, untimed = estimate_left(jobs)
+    if left:
+        print(f"  left: {left} jobs, ~{seconds / 3600:.1f} core-hours by the finished jobs of "
+              f"their kind ({rough} by their label budget's other protocols only"
+              + (f", {untimed} not timed" if untimed else "") + ")")
     for j in started:
         log = Path(j["folder"]) / "driver.log"
         last = log.read_text().strip().splitlines()[-1:] if log.exists() else []

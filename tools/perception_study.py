@@ -242,9 +242,9 @@ def run(args):
 def kind_of(job):
     """A job's name without its seed (jobs of one kind take about the same time), and its label
     budget (a fine-tuning job's time depends on it more than on the protocol)."""
-    kind = job["name"].rsplit(" seed ", 1)[0]  # "[target: ]perceive PROTOCOL U units"
-    target, _, rest = kind.rpartition(": ")
-    return kind, f"{target} {rest.split(' ', 2)[-1]}" if rest.startswith("perceive ") else kind
+    config = job["config"]
+    return (job["name"].rsplit(" seed ", 1)[0],
+            (job["kind"], config.get("target"), config.get("labelUnits")))
 
 
 def estimate_left(jobs):

@@ -55,28 +55,45 @@ def episode_value(line, metric):
     return sum(p * d for p, d in zip(parts, durations)) / sum(durations), sum(durations)
 
 
+def window(lines, first, last):
+    """The log lines of episodes first..last (1-based, inclusive), or None if the run has not
+    finished them all."""
+    chosen = [l for l in lines if first <= l["episode"] <= last]
+    return chosen if len(chosen) == last - first + 1 else None
+
+
 def endpoint(lines, first, last, metric="cd"):
     """Time-weighted mean of `metric` over episodes first..last (1-based, inclusive)."""
-    chosen = [episode_value(l, metric) for l in lines if first <= l["episode"] <= last]
-    if len(chosen) < last - first + 1:
+    chosen = window(lines, first, last)
+    if chosen is None:
         return None
-    return sum(v * w for v, w in chosen) / sum(w for _, w in chosen)
+    values = [episode_value(l, metric) for l in chosen]
+    return sum(v * w for v, w in values) / sum(w for _, w in values)
 
 
-# The reward part an action's reward is made of, per metric (cd: the drag part, -reward).
-REWARD_PART = {"cd": "drag", "drag": "drag", "power": "power", "station": "station",
-               "lift_std": "lift_std"}
+def reward_part(metric):
+    """The reward part a metric is read from: the episode's mean Cd is the drag part's."""
+    return "drag" if metric == "cd" else metric
 
 
 def per_action(lines, first, last, metric="cd"):
     """Mean of the metric's reward part over the actions of episodes first..last, each action
     alike: the quantity the reward (one number an action, whatever its duration) optimises,
     beside the time-weighted endpoint, which is what is scored."""
-    chosen = [l for l in lines if first <= l["episode"] <= last]
-    if len(chosen) < last - first + 1:
+    chosen = window(lines, first, last)
+    if chosen is None:
         return None
-    values = [a["reward_parts"][REWARD_PART[metric]] for l in chosen for a in l["actions"]]
+    values = [a["reward_parts"][reward_part(metric)] for l in chosen for a in l["actions"]]
     return sum(values) / len(values)
+
+
+def by_encoder(runs, key):
+    """The runs' values of `key` per encoder, leaving out runs without one."""
+    out = {}
+    for r in runs:
+        if r[key] is not None:
+            out.setdefault(r["encoder"], []).append(r[key])
+    return out
 
 
 def difference_of_means(x, y, axis=-1):
@@ -126,10 +143,7 @@ def campaign(out, first, last, metric="cd", references=None):
                      f"per_action_{metric}": per_action(lines, first, last, metric),
                      "dir": os.path.dirname(log)})
         curves.setdefault(encoder, []).append([episode_value(l, metric)[0] for l in lines])
-    by = {}
-    for r in runs:
-        if r[key] is not None:
-            by.setdefault(r["encoder"], []).append(r[key])
+    by = by_encoder(runs, key)
     stationary = float(np.mean(by["stationary"])) if by.get("stationary") else None
     random_cd = float(np.mean(by["random"])) if by.get("random") else None
     arms = {e: {"mean": float(np.mean(v)), "std": float(np.std(v, ddof=1)) if len(v) > 1 else None,
@@ -144,12 +158,9 @@ def campaign(out, first, last, metric="cd", references=None):
             tests[f"{arm}_vs_stationary"] = {"p": sign_flip_p(by[arm], stationary)}
             tests[f"{arm}_vs_random"] = {"p": sign_flip_p(by[arm], random_cd)}
     # Secondary, descriptive: the per-action mean, what the reward optimises.
-    secondary = {}
-    for r in runs:
-        if r[f"per_action_{metric}"] is not None:
-            secondary.setdefault(r["encoder"], []).append(r[f"per_action_{metric}"])
+    secondary = by_encoder(runs, f"per_action_{metric}")
     per_action_summary = {
-        "definition": f"mean of the reward part {REWARD_PART[metric]} over the actions of these "
+        "definition": f"mean of the reward part {reward_part(metric)} over the actions of these "
                       "episodes, each action alike (what the reward optimises; secondary)",
         "arms": {e: float(np.mean(v)) for e, v in secondary.items()},
         "pretrained_vs_baseline_p": permutation_p(secondary.get("pretrained", []),

@@ -56,22 +56,30 @@ struct Agent {
   json selectedPredictions;
 };
 
-// The hidden states of the windows data.starts[i .. i + n).
-Mat<float> hiddenOf(const learning::PerceptionNet<float>& net, const Labelled& data, size_t i,
-                    size_t n, int window) {
-  const std::vector<int> part(data.starts.begin() + long(i), data.starts.begin() + long(i + n));
-  return net.hidden_infer(learning::make_window_batch(data.series->p, part, window));
+// The hidden states of a set's windows, computed in the slices of kEvaluationBatch that `score`
+// scores (so a probe's frozen states equal the ones score would compute, to the bit).
+Mat<float> hiddenStates(const learning::PerceptionNet<float>& net, const Labelled& data,
+                        int window) {
+  Mat<float> h(net.config().hidden, Eigen::Index(data.starts.size()));
+  for (size_t i = 0; i < data.starts.size(); i += kEvaluationBatch) {
+    const size_t n = std::min<size_t>(kEvaluationBatch, data.starts.size() - i);
+    const std::vector<int> part(data.starts.begin() + long(i), data.starts.begin() + long(i + n));
+    h.middleCols(Eigen::Index(i), Eigen::Index(n)) =
+        net.hidden_infer(learning::make_window_batch(data.series->p, part, window));
+  }
+  return h;
 }
 
 // Mean squared error in the target's units; `prediction` receives each window's estimate.
 // `frozen`: the windows' hidden states, computed once (FrozenFeatures), instead of here.
 double score(const learning::PerceptionNet<float>& net, const Labelled& data, const PerceiveData& d,
              int window, std::vector<double>* prediction, const Mat<float>* frozen = nullptr) {
+  const Mat<float> computed = frozen ? Mat<float>() : hiddenStates(net, data, window);
+  const Mat<float>& hidden = frozen ? *frozen : computed;
   double sum = 0;
   for (size_t i = 0; i < data.starts.size(); i += kEvaluationBatch) {
     const size_t n = std::min<size_t>(kEvaluationBatch, data.starts.size() - i);
-    const Mat<float> h = frozen ? Mat<float>(frozen->middleCols(Eigen::Index(i), Eigen::Index(n)))
-                                : hiddenOf(net, data, i, n, window);
+    const Mat<float> h = hidden.middleCols(Eigen::Index(i), Eigen::Index(n));
     const Mat<float> y = net.head_infer(kHead, h);
     for (size_t b = 0; b < n; ++b) {
       double estimate = double(y(0, Eigen::Index(b)));
@@ -121,25 +129,17 @@ std::vector<Agent> makeAgents(const PerceiveConfig& c, const PerceiveOptions& op
   return agents;
 }
 
-// The frozen features of a probe's agent (see FrozenFeatures): the training windows in slices
-// of kEvaluationBatch consecutive ones, each scored set in the slices `score` takes.
+// The frozen features of a probe's agent (see FrozenFeatures).
 std::unique_ptr<FrozenFeatures> freezeFeatures(const learning::PerceptionNet<float>& net,
                                                const PerceiveData& d, const PerceiveConfig& c) {
   auto f = std::make_unique<FrozenFeatures>();
   Labelled training;
   training.series = &d.train;
   for (int s = d.firstStart; s <= d.lastStart; ++s) training.starts.push_back(s);
-  std::vector<std::pair<const Labelled*, Mat<float>*>> sets = {{&training, &f->training}};
+  f->training = hiddenStates(net, training, c.window);
   for (const Labelled* data : {&d.trainEval, &d.validation})
-    sets.push_back({data, &f->evaluation[data]});
-  for (const Labelled& t : d.testData) sets.push_back({&t, &f->evaluation[&t]});
-  for (auto [data, h] : sets) {
-    h->resize(net.config().hidden, Eigen::Index(data->starts.size()));
-    for (size_t i = 0; i < data->starts.size(); i += kEvaluationBatch) {
-      const size_t n = std::min<size_t>(kEvaluationBatch, data->starts.size() - i);
-      h->middleCols(Eigen::Index(i), Eigen::Index(n)) = hiddenOf(net, *data, i, n, c.window);
-    }
-  }
+    f->evaluation[data] = hiddenStates(net, *data, c.window);
+  for (const Labelled& t : d.testData) f->evaluation[&t] = hiddenStates(net, t, c.window);
   return f;
 }
 
@@ -358,11 +358,12 @@ class PerceiveRun {
         appendJsonLine(logPath_, evaluateAgent(a, d_, config_, step, seed, schedule.epoch()));
       evalSeconds_ += evalClock.seconds();
     };
+    // Only an agent whose encoder trains, or a probe without frozen states, reads the frames.
+    const bool allFrozen = std::all_of(agents.begin(), agents.end(),
+                                       [](const Agent& a) { return a.frozen != nullptr; });
     evaluateAll(0);
     for (int step = 1; step <= config_.steps; ++step) {
       const std::vector<int> starts = schedule.next(rng);
-      const bool allFrozen = std::all_of(agents.begin(), agents.end(),
-                                         [](const Agent& a) { return a.frozen != nullptr; });
       const auto batch = allFrozen
                              ? learning::WindowBatch<float>{}
                              : learning::make_window_batch(d_.train.p, starts, config_.window);

@@ -82,8 +82,8 @@ struct PerceiveOptions {
   bool plot = true;
   std::vector<std::string> commandLine;
   std::ostream* progress = nullptr;  // nullptr: std::cerr
-  // A probe (trainEncoder false) computes its windows' hidden states once (the same log to the
-  // bit, a fraction of the work); false computes them at every step, as before they were kept.
+  // A probe (trainEncoder false) computes its windows' hidden states once, a fraction of the work;
+  // its log agrees to float rounding with false, which computes them at every step (as before).
   bool freezeProbeFeatures = true;
 };
 

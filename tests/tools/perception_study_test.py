@@ -48,7 +48,8 @@ with tempfile.TemporaryDirectory() as tmp:
     names = ["perceive full 250 units seed 1", "perceive full 250 units seed 2",
              "perceive full 250 units seed 3", "perceive probe 250 units seed 1",
              "perceive probe 1000 units seed 1"]
-    jobs = [{"name": n, "folder": Path(tmp) / str(i)} for i, n in enumerate(names)]
+    jobs = [{"name": n, "folder": Path(tmp) / str(i), "kind": "perceive",
+             "config": {"labelUnits": int(n.split()[2])}} for i, n in enumerate(names)]
     for job, wall in ((jobs[0], 100.0), (jobs[1], 300.0)):
         job["folder"].mkdir()
         (job["folder"] / "summary.json").write_text(json.dumps({"wallSeconds": wall}))

@@ -546,25 +546,39 @@ def plot(summary, study, plan, out):
     import matplotlib.pyplot as plt
 
     # The ratio against the label budget, one line per (h, protocol), the paper's 1.61 beside it.
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    # On a log axis, since the ratio and its t interval are symmetric in log; each line is
+    # shifted a little along x so that the intervals of one budget do not hide each other.
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
     first = next(iter(targets_of(plan)))  # the figures show the first target (the paper's)
-    for h, protocol in itertools.product(plan["horizons"], plan["protocols"]):
+    lines = list(itertools.product(plan["horizons"], plan["protocols"]))
+    for i, (h, protocol) in enumerate(lines):
         mine = sorted((c for c in summary["cells"] if c["horizon"] == h and c["target"] == first
                        and c["protocol"] == protocol), key=lambda c: c["label_units"])
         if not mine:
             continue
-        x = [c["label_units"] for c in mine]
+        shift = 1.06 ** (i - (len(lines) - 1) / 2)
+        x = [c["label_units"] * shift for c in mine]
         y = [c["ratio"] for c in mine]
         lo = [c["ratio"] - (c["ci95"] or [c["ratio"]] * 2)[0] for c in mine]
         hi = [(c["ci95"] or [c["ratio"]] * 2)[1] - c["ratio"] for c in mine]
-        ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=f"h = {h}, {protocol}")
-    ax.axhline(plan["paper_ratio"], color="k", ls="--", lw=1, label="paper (1.61)")
+        style = "-" if h == plan["horizons"][0] else "--"
+        colour = f"C{list(plan['protocols']).index(protocol)}"
+        ax.errorbar(x, y, yerr=[lo, hi], marker="o", ms=4, capsize=3, ls=style, color=colour,
+                    label=f"h = {h}, {protocol}")
+    ax.axhline(plan["paper_ratio"], color="k", ls=":", lw=1,
+               label=f"paper ({plan['paper_ratio']:.2f})")
     ax.axhline(1.0, color="grey", lw=0.8)
     ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xticks(plan["label_units"])
+    ax.set_xticklabels([f"{u:g}" for u in plan["label_units"]])
+    ax.minorticks_off()
+    ax.set_yticks([0.25, 0.5, 1, 1.61, 2, 4])
+    ax.set_yticklabels(["0.25", "0.5", "1", "1.61", "2", "4"])
     ax.set_xlabel("labelled time units")
     ax.set_ylabel("baseline / pretrained test MSE (selected step)")
-    ax.set_title("What pretraining buys: ratio with 95% interval over seeds")
-    ax.legend(fontsize=8)
+    ax.set_title("What pretraining buys: ratio with 95% interval over seeds (> 1: it helps)")
+    ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
     fig.savefig(out / "ratio_vs_budget.png", dpi=120)
     plt.close(fig)

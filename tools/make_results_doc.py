@@ -517,6 +517,7 @@ def perception_study_section(page):
         "h", "protocol", "label units", "seeds", "baseline MSE", "pretrained MSE", "ratio",
         "95% CI", "p (t)", "p (Holm)", "ratio of minima"]
         + (["ratio without collapsed encoders"] if collapsed else []), rows, [rel(path)])
+    per_test_table(page, s, path, several)
     cost = s.get("cost")
     if cost:
         pre = cost["pretrain"]
@@ -545,6 +546,39 @@ def perception_study_section(page):
                       ("trajectories.png", "inferred and real obstacle y, seed 1")):
         if (folder / png).exists():
             page.add(f"![{what}](../{rel(folder / png)})")
+
+
+def per_test_table(page, s, path, several):
+    """Each test set alone (descriptive, no test): where the ratio comes from, and whether either
+    arm beats a predictor that ignores the taps."""
+    cells = [c for c in s["cells"] if "per_test" in c]
+    if not cells:
+        return
+    tests = list(cells[0]["per_test"])
+    rows = [([c["target"]] if several else []) + [c["horizon"], c["protocol"],
+                                                    f"{c['label_units']:g}"]
+            + [f"{fmt(t['baseline_mse'], 2)} / {fmt(t['pretrained_mse'], 2)} ({t['ratio']:.2f})"
+               for t in (c["per_test"][n] for n in tests)] for c in cells]
+    page.add("Each test set alone (descriptive, no test; the endpoint is their mean): baseline / "
+             "pretrained mean MSE over the seeds at the selected step (ratio: exp of the mean "
+             "per-seed log ratio, as the endpoint's). test1: the obstacle on a random chain, "
+             "test2: the same with a 5-unit hold after each move, test3: a sinusoid on one side, "
+             "test4: the obstacle at rest on the centreline (SPEC section 2).")
+    page.table((["target"] if several else []) + ["h", "protocol", "label units"] + tests,
+               rows, [rel(path)])
+    constant = {}
+    for c in cells:
+        key = (c["target"], c["label_units"])
+        if key not in constant and all(t["constant_mse"] is not None
+                                       for t in c["per_test"].values()):
+            constant[key] = [c["per_test"][n]["constant_mse"] for n in tests]
+    if constant:
+        page.add("The reference that ignores the taps: always answer the mean label of the "
+                 "labelled span's training part. Its MSE on each test set (a learned perception "
+                 "is worth something on a test only where it is below this):")
+        page.table((["target"] if several else []) + ["label units"] + tests,
+                   [([k[0]] if several else []) + [f"{k[1]:g}"] + [fmt(x, 2) for x in v]
+                    for k, v in constant.items()], [rel(path)])
 
 
 def rl_campaign_section(page):

@@ -417,6 +417,43 @@ def is_collapsed(pretrain_summary):
     return pretrain_summary["collapse"] < COLLAPSED_BELOW
 
 
+def errors_at_step(folder, agent, step):
+    """One agent's MSE on each test set at one evaluation step, from its run's log.jsonl."""
+    for line in (Path(folder) / "log.jsonl").read_text().splitlines():
+        entry = json.loads(line)
+        if entry["agent"] == agent and entry["step"] == step:
+            return entry["test_mse"]
+    raise ValueError(f"{folder}/log.jsonl: no evaluation of {agent} at step {step}")
+
+
+def constant_reference(folder):
+    """The MSE on each test set of a predictor that ignores the taps and always answers the mean
+    label of the labelled span's training part (the validation slice left out), or None when that
+    mean is not known. A learned perception is worth something on a test only where it beats this.
+    The mean is the driver's own (manifest target.labelMean) for a standardised target; for the
+    paper's unstandardised obstacle_y it is the mean of obstacle_y over the training part's frames
+    (train.h5), which the labels' lag shifts by a few units at most."""
+    folder = Path(folder)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    target, train = manifest["target"], manifest["train"]
+    if target["labelMean"] != 0 or target["labelStd"] != 1:
+        mean = target["labelMean"]
+    elif target["name"] == "obstacle_y":
+        import h5py
+        with h5py.File(train["path"], "r") as f:
+            y = f["obstacle_y"][: train["labelledFrames"] - train["validationFrames"]]
+        mean = float(sum(y) / len(y))
+    else:
+        return None
+    out = {}
+    import numpy as np
+    for name, t in json.loads((folder / "predictions.json").read_text())["tests"].items():
+        labels = np.asarray(t["label"]) if "label" in t else \
+            np.interp(t["label_time"], t["time"], t["obstacle_y"])
+        out[name] = float(np.mean((labels - mean) ** 2))
+    return {"label_mean": mean, "test_mse": out}
+
+
 def read_cells(study, plan):
     """Per (h, protocol, units): the per-seed errors of the pretrained and the baseline arms."""
     cells, pretext = [], []
@@ -434,7 +471,8 @@ def read_cells(study, plan):
     for target, h, protocol, units in itertools.product(targets_of(plan), plan["horizons"],
                                                         plan["protocols"], plan["label_units"]):
         arms = {"seeds": [], "selected": {"baseline": [], "pretrained": []},
-                "minimum": {"baseline": [], "pretrained": []}, "wall_seconds": 0.0, "unit": None}
+                "minimum": {"baseline": [], "pretrained": []}, "wall_seconds": 0.0, "unit": None,
+                "per_test": {"baseline": [], "pretrained": []}, "constant": None}
         for seed in plan["seeds"]:
             s = perceive_dir(study, protocol, units, seed, target, plan) / "summary.json"
             if not s.exists():
@@ -445,11 +483,31 @@ def read_cells(study, plan):
             for endpoint, key in (("selected", "selectedTestMse"), ("minimum", "minTestMse")):
                 arms[endpoint]["baseline"].append(agents["baseline"]["seeds"][0][key])
                 arms[endpoint]["pretrained"].append(agents[f"h{h}"]["seeds"][0][key])
+            for arm, agent in (("baseline", "baseline"), ("pretrained", f"h{h}")):
+                step = agents[agent]["seeds"][0]["selectedStep"]
+                arms["per_test"][arm].append(errors_at_step(s.parent, agent, step))
+            if arms["constant"] is None:  # the same for every seed: it depends on the labels only
+                arms["constant"] = constant_reference(s.parent)
             arms["wall_seconds"] += summary["wallSeconds"]
             arms["unit"] = summary.get("target", {}).get("unit", "D")
         cells.append({"target": target, "horizon": h, "protocol": protocol, "label_units": units,
                       **arms})
     return cells, pretext
+
+
+def per_test(cell):
+    """Descriptive, beside the endpoint (no test, no correction): each test set's mean MSE per arm
+    at its selected step, their ratio (exp of the mean per-seed log ratio, as the endpoint's) and
+    the constant predictor's MSE on that test (constant_reference)."""
+    out = {}
+    for name in cell["per_test"]["baseline"][0]:
+        b = [e[name] for e in cell["per_test"]["baseline"]]
+        p = [e[name] for e in cell["per_test"]["pretrained"]]
+        out[name] = {"baseline_mse": sum(b) / len(b), "pretrained_mse": sum(p) / len(p),
+                     "ratio": math.exp(sum(math.log(x / y) for x, y in zip(b, p)) / len(b)),
+                     "constant_mse": cell["constant"]["test_mse"][name]
+                     if cell["constant"] else None}
+    return out
 
 
 def analyse(args):
@@ -475,7 +533,7 @@ def analyse(args):
                 "baseline_mse": c["minimum"]["baseline"],
                 "pretrained_mse": c["minimum"]["pretrained"], "ratio": mini["ratio"],
                 "ci95": mini["ci95"], "p": mini["p"], "p_wilcoxon": mini["p_wilcoxon"]},
-            "wall_seconds": c["wall_seconds"]})
+            "per_test": per_test(c), "wall_seconds": c["wall_seconds"]})
     # Secondary, beside the primary: each cell without the seeds whose encoder (that h) collapsed.
     collapsed = {(p["horizon"], p["seed"]) for p in pretext if p["collapsed"]}
     for c in cells:

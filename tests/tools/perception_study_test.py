@@ -133,6 +133,31 @@ with tempfile.TemporaryDirectory() as tmp:
                                             zip(c["baseline_mse"], c["pretrained_mse"])) / 2)),
               "ratio is the geometric mean of the per-seed ratios")
         check("p_holm" in c and c["p_holm"] >= c["p"], "Holm-adjusted p")
+        # Per test set (descriptive): the endpoint is the mean over the tests of these errors.
+        tests = c["per_test"]
+        check(sorted(tests) == ["test2", "test3"], f"per_test {sorted(tests)}")
+        for arm in ("baseline", "pretrained"):
+            check(near(sum(t[f"{arm}_mse"] for t in tests.values()) / len(tests),
+                       sum(c[f"{arm}_mse"]) / len(c["seeds"])),
+                  f"{arm}: the per-test errors at the selected step average to the endpoint")
+        # The constant predictor: the training part's mean label, scored on each test's labels.
+        folder1 = folder / f"perceive/{c['target']}/{c['protocol']}_{c['label_units']:g}_seed1"
+        manifest = json.loads((folder1 / "manifest.json").read_text())
+        predictions = json.loads((folder1 / "predictions.json").read_text())["tests"]
+        if c["target"] == "obstacle_y":
+            import h5py
+            import numpy as np
+            with h5py.File(manifest["train"]["path"]) as f:
+                mean = float(np.mean(f["obstacle_y"][: manifest["train"]["labelledFrames"] -
+                                                      manifest["train"]["validationFrames"]]))
+            labels = {n: np.interp(t["label_time"], t["time"], t["obstacle_y"])
+                      for n, t in predictions.items()}
+        else:
+            mean, labels = manifest["target"]["labelMean"], {
+                n: np.asarray(t["label"]) for n, t in predictions.items()}
+        for n, t in tests.items():
+            check(near(t["constant_mse"], float(np.mean((labels[n] - mean) ** 2)), 1e-9),
+                  f"{c['target']} {n}: the constant predictor's MSE {t['constant_mse']}")
     tasks = summary["tasks"]
     check(sorted(t["name"] for t in tasks) == ["obstacle_velocity (h = 1)", "obstacle_velocity (h = 3)",
                                                  "obstacle_y (h = 1)", "obstacle_y (h = 3)"],

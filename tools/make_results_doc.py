@@ -451,7 +451,7 @@ def fmt(x, digits=4):
 
 
 def interval(ci):
-    return "-" if ci is None else f"[{ci[0]:.3g}, {ci[1]:.3g}]"
+    return "-" if ci is None else f"[{ci[0]:.2f}, {ci[1]:.2f}]"
 
 
 def perception_study_section(page):
@@ -476,7 +476,8 @@ def perception_study_section(page):
                      " / ".join(f"{c:.4f}" for c in p["learned"]),
                      " / ".join(f"{c:.4f}" for c in p["persistence"]),
                      "-" if collapse is None else
-                     f"{collapse:.2g}" + (" (collapsed)" if p.get("collapsed") else ""),
+                     (f"{collapse:.2f}" if collapse >= 0.01 else f"{collapse:.1g}")
+                     + (" (collapsed)" if p.get("collapsed") else ""),
                      f"{p['wall_seconds'] / 60:.1f} min"])
     planned = len(plan["horizons"]) * len(plan["seeds"])
     page.add(f"Pretraining: {len(rows)} of {planned} runs. Validation cosines of the predicted "
@@ -522,7 +523,7 @@ def perception_study_section(page):
     if cost:
         pre = cost["pretrain"]
         parts = [f"pretraining {pre['runs']} runs, {pre['core_hours']:.1f} core-hours"
-                 + (f" ({pre['minutes_per_run']:.0f} min a run)" if pre["runs"] else "")]
+                 + (f" ({pre['minutes_per_run']:.1f} min a run)" if pre["runs"] else "")]
         parts += [(f"{c['target']} " if several else "")
                   + f"{c['protocol']} at {c['label_units']:g} units {c['runs']} runs, "
                   f"{c['minutes_per_run']:.0f} min a run" for c in cost["perceive"]]

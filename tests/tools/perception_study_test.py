@@ -12,6 +12,9 @@ import tempfile
 import time
 from pathlib import Path
 
+import h5py
+import numpy as np
+
 root = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(root / "tools"))
 import perception_study as study  # noqa: E402
@@ -145,8 +148,6 @@ with tempfile.TemporaryDirectory() as tmp:
         manifest = json.loads((folder1 / "manifest.json").read_text())
         predictions = json.loads((folder1 / "predictions.json").read_text())["tests"]
         if c["target"] == "obstacle_y":
-            import h5py
-            import numpy as np
             with h5py.File(manifest["train"]["path"]) as f:
                 mean = float(np.mean(f["obstacle_y"][: manifest["train"]["labelledFrames"] -
                                                       manifest["train"]["validationFrames"]]))

@@ -33,6 +33,7 @@ unfinished perceive run starts again. SIGTERM stops the running jobs (resume wit
 STUDY/drain lets them finish and starts no other.
 """
 import argparse
+import functools
 import hashlib
 import itertools
 import json
@@ -417,36 +418,48 @@ def is_collapsed(pretrain_summary):
     return pretrain_summary["collapse"] < COLLAPSED_BELOW
 
 
-def errors_at_step(folder, agent, step):
-    """One agent's MSE on each test set at one evaluation step, from its run's log.jsonl."""
+@functools.lru_cache(maxsize=None)
+def evaluations(folder):
+    """A run's per-test MSEs by (agent, step), from its log.jsonl: read once, though every h's
+    cells and both arms ask for it."""
+    out = {}
     for line in (Path(folder) / "log.jsonl").read_text().splitlines():
         entry = json.loads(line)
-        if entry["agent"] == agent and entry["step"] == step:
-            return entry["test_mse"]
-    raise ValueError(f"{folder}/log.jsonl: no evaluation of {agent} at step {step}")
+        out[(entry["agent"], entry["step"])] = entry["test_mse"]
+    return out
 
 
+def errors_at_step(folder, agent, step):
+    """One agent's MSE on each test set at one evaluation step."""
+    try:
+        return evaluations(str(folder))[(agent, step)]
+    except KeyError:
+        raise ValueError(f"{folder}/log.jsonl: no evaluation of {agent} at step {step}") from None
+
+
+@functools.lru_cache(maxsize=None)
 def constant_reference(folder):
     """The MSE on each test set of a predictor that ignores the taps and always answers the mean
     label of the labelled span's training part (the validation slice left out), or None when that
     mean is not known. A learned perception is worth something on a test only where it beats this.
     The mean is the driver's own (manifest target.labelMean) for a standardised target; for the
     paper's unstandardised obstacle_y it is the mean of obstacle_y over the training part's frames
-    (train.h5), which the labels' lag shifts by a few units at most."""
+    (train.h5), which the labels' lag shifts by a few units at most. Cached: every h's cell of
+    a run asks for it."""
+    import h5py
+    import numpy as np
     folder = Path(folder)
     manifest = json.loads((folder / "manifest.json").read_text())
     target, train = manifest["target"], manifest["train"]
     if target["labelMean"] != 0 or target["labelStd"] != 1:
         mean = target["labelMean"]
     elif target["name"] == "obstacle_y":
-        import h5py
         with h5py.File(train["path"], "r") as f:
-            y = f["obstacle_y"][: train["labelledFrames"] - train["validationFrames"]]
-        mean = float(sum(y) / len(y))
+            mean = float(np.mean(
+                f["obstacle_y"][: train["labelledFrames"] - train["validationFrames"]]))
     else:
         return None
     out = {}
-    import numpy as np
     for name, t in json.loads((folder / "predictions.json").read_text())["tests"].items():
         labels = np.asarray(t["label"]) if "label" in t else \
             np.interp(t["label_time"], t["time"], t["obstacle_y"])
@@ -487,7 +500,7 @@ def read_cells(study, plan):
                 step = agents[agent]["seeds"][0]["selectedStep"]
                 arms["per_test"][arm].append(errors_at_step(s.parent, agent, step))
             if arms["constant"] is None:  # the same for every seed: it depends on the labels only
-                arms["constant"] = constant_reference(s.parent)
+                arms["constant"] = constant_reference(str(s.parent))
             arms["wall_seconds"] += summary["wallSeconds"]
             arms["unit"] = summary.get("target", {}).get("unit", "D")
         cells.append({"target": target, "horizon": h, "protocol": protocol, "label_units": units,
@@ -504,7 +517,7 @@ def per_test(cell):
         b = [e[name] for e in cell["per_test"]["baseline"]]
         p = [e[name] for e in cell["per_test"]["pretrained"]]
         out[name] = {"baseline_mse": sum(b) / len(b), "pretrained_mse": sum(p) / len(p),
-                     "ratio": math.exp(sum(math.log(x / y) for x, y in zip(b, p)) / len(b)),
+                     "ratio": cell_statistics(b, p)["ratio"],
                      "constant_mse": cell["constant"]["test_mse"][name]
                      if cell["constant"] else None}
     return out
@@ -631,8 +644,9 @@ def plot(summary, study, plan, out):
     ax.set_xticks(plan["label_units"])
     ax.set_xticklabels([f"{u:g}" for u in plan["label_units"]])
     ax.minorticks_off()
-    ax.set_yticks([0.25, 0.5, 1, 1.61, 2, 4])
-    ax.set_yticklabels(["0.25", "0.5", "1", "1.61", "2", "4"])
+    ticks = sorted([0.25, 0.5, 1, 2, 4, round(plan["paper_ratio"], 2)])
+    ax.set_yticks(ticks)
+    ax.set_yticklabels([f"{t:g}" for t in ticks])
     ax.set_xlabel("labelled time units")
     ax.set_ylabel("baseline / pretrained test MSE (selected step)")
     ax.set_title("What pretraining buys: ratio with 95% interval over seeds (> 1: it helps)")

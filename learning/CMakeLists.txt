@@ -1,8 +1,12 @@
 # perceptfoam_learning: the in-house CNN/GRU learning module on Eigen (no OpenFOAM).
 find_package(OpenMP COMPONENTS CXX)
 
-option(PERCEPTFOAM_LEARNING_NATIVE
-       "Compile learning/ and its users for this CPU (-march=native: AVX2/FMA GEMM kernels)" ON)
+# The campaigns freeze these binaries and resume them in later sessions, on whichever machine a
+# session draws: -march=native there once meant AVX-512 code that stopped with "Illegal
+# instruction" on an AVX2-only CPU. x86-64-v3 (AVX2/FMA) runs on every machine of this
+# workplace and makes the same code, hence the same numbers, wherever it was built.
+set(PERCEPTFOAM_LEARNING_MARCH "x86-64-v3" CACHE STRING
+    "-march for learning/ and its users: x86-64-v3 (portable AVX2/FMA), native, or empty for none")
 
 add_library(perceptfoam_learning STATIC
   adam.cpp
@@ -24,13 +28,14 @@ endif()
 # The module parallelises itself over fixed blocks (bit-identical for any thread count);
 # Eigen's OpenMP GEMM would change its rounding with the thread count.
 target_compile_definitions(perceptfoam_learning PUBLIC EIGEN_DONT_PARALLELIZE)
-if(PERCEPTFOAM_LEARNING_NATIVE)
+if(PERCEPTFOAM_LEARNING_MARCH)
   # PUBLIC: every user of Eigen types from this library must agree on vector width and alignment.
-  target_compile_options(perceptfoam_learning PUBLIC -march=native)
+  target_compile_options(perceptfoam_learning PUBLIC -march=${PERCEPTFOAM_LEARNING_MARCH})
   # GCC 12 reports false "(may be) used uninitialized" warnings inside its own AVX-512
-  # intrinsics headers when Eigen's packet code is inlined (GCC bug 105593). PUBLIC, so that
-  # every -Werror target that includes learning/ headers builds; AVX-512 GEMM is ~1.4x AVX2 here.
-  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # intrinsics headers when Eigen's packet code is inlined (GCC bug 105593), which native
+  # selects on an AVX-512 CPU. PUBLIC, so that every -Werror target that includes learning/
+  # headers builds.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND NOT PERCEPTFOAM_LEARNING_MARCH STREQUAL "x86-64-v3")
     target_compile_options(perceptfoam_learning PUBLIC -Wno-maybe-uninitialized -Wno-uninitialized)
   endif()
 endif()

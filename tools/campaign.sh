@@ -174,6 +174,18 @@ case "$action" in
       git rev-parse HEAD > "$bin/REVISION"
       echo "campaign: froze the binaries of $(cat "$bin/REVISION") into $bin"
     fi
+    # Binaries frozen with -march=native on another CPU stop at their first vector instruction
+    # (SIGILL, status 132); say so here rather than in the background log.
+    status=0
+    PERCEPTFOAM_LIB_DIR="$bin/lib" "$bin/driver" --help > /dev/null 2>&1 || status=$?
+    if [ "$status" -ne 0 ]; then
+      if [ "$status" -eq 132 ]; then
+        echo "campaign: $bin/driver ($(cat "$bin/REVISION")) uses instructions this CPU lacks (Illegal instruction): rebuild that revision's driver with -DPERCEPTFOAM_LEARNING_MARCH=x86-64-v3 and put it in $bin (see runs/rl-paperSmall/bin/BUILD.md for how it was done once)" >&2
+      else
+        echo "campaign: $bin/driver --help failed with status $status" >&2
+      fi
+      exit 1
+    fi
     echo "$(date -u +%FT%TZ) start: $cmd" >> "$runs/history.log"
     PERCEPTFOAM_LIB_DIR="$bin/lib" nohup bash -c "$cmd" >> "$runs/log" 2>&1 &
     echo $! > "$runs/pid"

@@ -36,5 +36,6 @@ target_link_libraries(driver_rl_tests PRIVATE driver_stages GTest::gtest_main)
 target_compile_definitions(driver_rl_tests PRIVATE PERCEPTFOAM_TEST_PYTHON="/usr/bin/python3"
   PERCEPTFOAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 perceptfoam_warnings(driver_rl_tests)
-# TIMEOUT: the PPO test trains 10 runs of the paper's 1,000 transitions (~8 min on one core).
-gtest_discover_tests(driver_rl_tests PROPERTIES LABELS driver TIMEOUT 1500 COST 400)
+# TIMEOUT: the PPO test trains 10 runs of the paper's 1,000 transitions: ~8 min on one core of
+# a 2.1 GHz Xeon with AVX-512, 16.5 min (992 s, in the whole suite at -j2) on a 2 GHz AVX2 EPYC.
+gtest_discover_tests(driver_rl_tests PROPERTIES LABELS driver TIMEOUT 2400 COST 400)

@@ -4,7 +4,7 @@ find_package(OpenMP COMPONENTS CXX)
 # The campaigns freeze these binaries and resume them in later sessions, on whichever machine a
 # session draws: -march=native there once meant AVX-512 code that stopped with "Illegal
 # instruction" on an AVX2-only CPU. x86-64-v3 (AVX2/FMA) runs on every machine of this
-# workplace and makes the same code, hence the same numbers, wherever it was built.
+# workplace, and the same compiler makes the same code wherever it was built.
 set(PERCEPTFOAM_LEARNING_MARCH "x86-64-v3" CACHE STRING
     "-march for learning/ and its users: x86-64-v3 (portable AVX2/FMA), native, or empty for none")
 

@@ -178,14 +178,8 @@ case "$action" in
     # (SIGILL, status 132); say so here rather than in the background log.
     status=0
     PERCEPTFOAM_LIB_DIR="$bin/lib" "$bin/driver" --help > /dev/null 2>&1 || status=$?
-    if [ "$status" -ne 0 ]; then
-      if [ "$status" -eq 132 ]; then
-        echo "campaign: $bin/driver ($(cat "$bin/REVISION")) uses instructions this CPU lacks (Illegal instruction): rebuild that revision's driver with -DPERCEPTFOAM_LEARNING_MARCH=x86-64-v3 and put it in $bin (see runs/rl-paperSmall/bin/BUILD.md for how it was done once)" >&2
-      else
-        echo "campaign: $bin/driver --help failed with status $status" >&2
-      fi
-      exit 1
-    fi
+    [ "$status" -eq 132 ] && { echo "campaign: $bin/driver ($(cat "$bin/REVISION")) uses instructions this CPU lacks (Illegal instruction): rebuild its revision's driver portably (from 4ed7a4d on that is the default; before it: cmake -DPERCEPTFOAM_LEARNING_NATIVE=OFF -DCMAKE_CXX_FLAGS=-march=x86-64-v3, as docs/rl.md says of rl-paperSmall) and put it in $bin" >&2; exit 1; }
+    [ "$status" -eq 0 ] || { echo "campaign: $bin/driver --help failed with status $status" >&2; exit 1; }
     echo "$(date -u +%FT%TZ) start: $cmd" >> "$runs/history.log"
     PERCEPTFOAM_LIB_DIR="$bin/lib" nohup bash -c "$cmd" >> "$runs/log" 2>&1 &
     echo $! > "$runs/pid"

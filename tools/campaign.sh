@@ -23,7 +23,8 @@
 #   tasks-paper      issue 26's perception targets (tools/plans/tasks-paper.json) on data/paper/
 #                    with perception-paper's encoders, 2 jobs; packed as a study. It freezes its
 #                    own binaries: after 65b3546 the probe computes its hidden states once
-#                    (several times quicker), and the full protocol's runs are the same to the bit
+#                    (several times quicker); the full protocol is the same algorithm, though
+#                    not the same bits (65b3546 was built for AVX-512, HEAD for x86-64-v3)
 #   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the encoder the
 #                    perception study selects, data/pretrained/paper-selected) and baseline,
 #                    5 seeds each, one process per core; then the random (3 seeds) and
@@ -116,6 +117,25 @@ command_of() {
     *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, tasks-paper, rl-paperSmall, rl-lift-paperSmall, rl-medium-calibration)" >&2; exit 2 ;;
   esac
 }
+# Freeze build/'s driver and plugin as this campaign's binaries, labelled with HEAD: only when
+# the sources are HEAD's and the build is brought up to date from them (else the label lies), and
+# never a -march=native build (session 20: AVX-512 code frozen on one machine stopped with
+# "Illegal instruction" on the next).
+freeze_binaries() {
+  [ -f build/CMakeCache.txt ] || { echo "campaign: build first (tools/test.sh)" >&2; exit 1; }
+  if ! git diff --quiet HEAD -- CMakeLists.txt cases driver learning openfoam; then
+    echo "campaign: CMakeLists.txt, cases/, driver/, learning/ or openfoam/ differ from HEAD: commit (or stash) them before $name freezes its binaries" >&2
+    exit 1
+  fi
+  local march
+  march=$(sed -n 's/^PERCEPTFOAM_LEARNING_MARCH:STRING=//p' build/CMakeCache.txt)
+  [ "$march" != native ] || { echo "campaign: build/ has PERCEPTFOAM_LEARNING_MARCH=native, which may not run on the next session's CPU: reconfigure with -DPERCEPTFOAM_LEARNING_MARCH=x86-64-v3 before $name freezes its binaries" >&2; exit 1; }
+  cmake --build build --target driver perceptFoam -j "$(nproc)"
+  mkdir -p "$bin/lib"
+  cp build/driver/driver "$bin/" && cp build/lib/*.so "$bin/lib/"
+  git rev-parse HEAD > "$bin/REVISION"
+  echo "campaign: froze the binaries of $(cat "$bin/REVISION") (PERCEPTFOAM_LEARNING_MARCH=${march:-unset}) into $bin"
+}
 cases_of() { find "$runs" -mindepth 2 -maxdepth 3 -name perceptfoam.json -printf '%h\n' 2>/dev/null | sort; }
 latest_time() { (cd "$1" && ls -d [0-9]* 2>/dev/null | grep -E '^[0-9.e+-]+$' | while read -r t; do [ -f "$t/U" ] && echo "$t"; done | sort -g | tail -n 1); }
 end_time() { /usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['config']['endTime'])" "$1/perceptfoam.json"; }
@@ -167,13 +187,7 @@ case "$action" in
         echo "campaign: took rl-paperSmall's developed flow"
       fi
     fi
-    if [ ! -x "$bin/driver" ]; then
-      [ -x build/driver/driver ] || { echo "campaign: build first (tools/test.sh)" >&2; exit 1; }
-      mkdir -p "$bin/lib"
-      cp build/driver/driver "$bin/" && cp build/lib/*.so "$bin/lib/"
-      git rev-parse HEAD > "$bin/REVISION"
-      echo "campaign: froze the binaries of $(cat "$bin/REVISION") into $bin"
-    fi
+    [ -x "$bin/driver" ] || freeze_binaries
     # Binaries frozen with -march=native on another CPU stop at their first vector instruction
     # (SIGILL, status 132); say so here rather than in the background log.
     status=0

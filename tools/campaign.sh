@@ -123,8 +123,10 @@ command_of() {
 # "Illegal instruction" on the next).
 freeze_binaries() {
   [ -f build/CMakeCache.txt ] || { echo "campaign: build first (tools/test.sh)" >&2; exit 1; }
-  if ! git diff --quiet HEAD -- CMakeLists.txt cases driver learning openfoam; then
-    echo "campaign: CMakeLists.txt, cases/, driver/, learning/ or openfoam/ differ from HEAD: commit (or stash) them before $name freezes its binaries" >&2
+  local sources="CMakeLists.txt cases driver learning openfoam"
+  # shellcheck disable=SC2086 # the paths, one word each
+  if ! git diff --quiet HEAD -- $sources; then
+    echo "campaign: $sources: changes not in HEAD; commit (or stash) them before $name freezes its binaries" >&2
     exit 1
   fi
   local march

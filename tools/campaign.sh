@@ -45,6 +45,7 @@ action=${1:?usage: campaign.sh start|status|drain|stop|pack NAME}
 name=${2:-datasets-paper}
 runs="$root/runs/$name"
 bin="$runs/bin"                 # the frozen driver and plugin this campaign runs with
+build="${PERCEPTFOAM_BUILD_DIR:-$root/build}"  # where a first start freezes them from (as tools/test.sh)
 partial="$root/data/partial/$name"
 
 # The encoder the perception study selects on validation (perception_study.py select,
@@ -117,12 +118,13 @@ command_of() {
     *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, tasks-paper, rl-paperSmall, rl-lift-paperSmall, rl-medium-calibration)" >&2; exit 2 ;;
   esac
 }
-# Freeze build/'s driver and plugin as this campaign's binaries, labelled with HEAD: only when
-# the sources are HEAD's and the build is brought up to date from them (else the label lies), and
-# never a -march=native build (session 20: AVX-512 code frozen on one machine stopped with
-# "Illegal instruction" on the next).
+# Freeze $build's driver and plugin (build/ unless PERCEPTFOAM_BUILD_DIR names another, as in
+# tools/test.sh) as this campaign's binaries, labelled with HEAD: only when the sources are HEAD's
+# and the build is brought up to date from them (else the label lies), and never a -march=native
+# build (session 20: AVX-512 code frozen on one machine stopped with "Illegal instruction" on the
+# next).
 freeze_binaries() {
-  [ -f build/CMakeCache.txt ] || { echo "campaign: build first (tools/test.sh)" >&2; exit 1; }
+  [ -f "$build/CMakeCache.txt" ] || { echo "campaign: $build: build first (tools/test.sh)" >&2; exit 1; }
   local sources="CMakeLists.txt cases driver learning openfoam"
   # shellcheck disable=SC2086 # the paths, one word each
   if ! git diff --quiet HEAD -- $sources; then
@@ -130,11 +132,11 @@ freeze_binaries() {
     exit 1
   fi
   local march
-  march=$(sed -n 's/^PERCEPTFOAM_LEARNING_MARCH:STRING=//p' build/CMakeCache.txt)
-  [ "$march" != native ] || { echo "campaign: build/ has PERCEPTFOAM_LEARNING_MARCH=native, which may not run on the next session's CPU: reconfigure with -DPERCEPTFOAM_LEARNING_MARCH=x86-64-v3 before $name freezes its binaries" >&2; exit 1; }
-  cmake --build build --target driver perceptFoam -j "$(nproc)"
+  march=$(sed -n 's/^PERCEPTFOAM_LEARNING_MARCH:STRING=//p' "$build/CMakeCache.txt")
+  [ "$march" != native ] || { echo "campaign: $build has PERCEPTFOAM_LEARNING_MARCH=native, which may not run on the next session's CPU: reconfigure with -DPERCEPTFOAM_LEARNING_MARCH=x86-64-v3 before $name freezes its binaries" >&2; exit 1; }
+  cmake --build "$build" --target driver perceptFoam -j "$(nproc)"
   mkdir -p "$bin/lib"
-  cp build/driver/driver "$bin/" && cp build/lib/*.so "$bin/lib/"
+  cp "$build/driver/driver" "$bin/" && cp "$build"/lib/*.so "$bin/lib/"
   git rev-parse HEAD > "$bin/REVISION"
   echo "campaign: froze the binaries of $(cat "$bin/REVISION") (PERCEPTFOAM_LEARNING_MARCH=${march:-unset}) into $bin"
 }

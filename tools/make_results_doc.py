@@ -599,7 +599,13 @@ def rl_campaign_section(page):
             for r in s["runs"]]
     page.table(["encoder", "seed", "episodes", f"endpoint ({metric})"], rows, [rel(path)])
     refs = s["references"]
-    tests = ", ".join(f"{name} p = {fmt(t['p'], 3)}" for name, t in s["tests"].items())
+    # An exact test's p cannot go below p_min (2/32 for a sign-flip of 5 runs): say so beside it,
+    # with the difference's interval where the summary has one.
+    tests = ", ".join(
+        f"{name} p = {fmt(t['p'], 3)} (smallest possible {fmt(t.get('p_min'), 3)}"
+        + (f"; difference {fmt(t['difference'])} [{fmt(t['ci95'][0])}, {fmt(t['ci95'][1])}]"
+           if t.get("ci95") else "") + ")"
+        for name, t in s["tests"].items())
     page.add(f"References: stationary {fmt(refs[f'stationary_{metric}'])}, random "
              f"{fmt(refs[f'random_{metric}'])}. Exact tests: {tests or 'none yet'}.")
     per_action = s.get("per_action")

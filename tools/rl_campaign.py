@@ -18,9 +18,16 @@ Tests (scipy.stats.permutation_test, exact):
                            pooled runs (C(10, 5) = 252 for 5 + 5)
   <arm>_vs_stationary      two-sided sign-flip test of endpoint - stationary (2^n flips)
   <arm>_vs_random          the same against the mean random endpoint
+Each test also holds `p_min`, the smallest p its exact test can give with these runs (2 / the
+number of permutations): 2/252 for 5 + 5, but 2/32 = 0.0625 for a sign-flip of 5 runs, so no arm
+can reach p < 0.05 against a reference, however far below it every run ends (2/8 for 3 runs).
+The arm-vs-reference tests therefore also hold `difference` (mean endpoint - reference) and its
+95% t interval `ci95` (scipy.stats.ttest_1samp, the reference taken as fixed): an arm is read as
+below a reference when the whole interval is (declared in session 22, before any endpoint of
+the campaign existed).
 The summary holds `runs` (encoder, seed, episodes, actions_per_episode, endpoint_<metric>,
 per_action_<metric>), `references` (stationary_<metric>, random_<metric>), `arms` (mean, std, n
-per encoder), `tests` (p), `task` (issue 26's row: see task_row) and `per_action`: secondary and
+per encoder), `tests` (p, p_min; against a reference also difference, ci95), `task` (issue 26's row: see task_row) and `per_action`: secondary and
 descriptive, the mean of the reward part over the same actions with each action alike, which is
 what PPO optimises (an action's reward is its move's mean, whatever the move's duration), beside
 the time-weighted endpoint, which is what is scored.
@@ -110,6 +117,27 @@ def permutation_p(a, b):
     return float(result.pvalue)
 
 
+def exact_p_floor(permutations):
+    """The smallest two-sided p of an exact permutation test: the observed arrangement and its
+    mirror are the only ones as extreme."""
+    return min(1.0, 2.0 / permutations)
+
+
+def against_reference(values, reference):
+    """The sign-flip test of values against a reference, with the mean difference and its 95% t
+    interval (the reference as a fixed number)."""
+    if not values or reference is None:
+        return {"p": None, "p_min": None, "difference": None, "ci95": None}
+    d = np.asarray(values) - reference
+    ci = None
+    # Differences equal but for rounding (as when every run ends alike) have no interval.
+    if len(d) >= 2 and np.ptp(d) > 1e-12 * max(1.0, float(np.abs(d).max())):
+        interval = stats.ttest_1samp(d, 0.0).confidence_interval(0.95)
+        ci = [float(interval.low), float(interval.high)]
+    return {"p": sign_flip_p(values, reference), "p_min": exact_p_floor(2 ** len(d)),
+            "difference": float(d.mean()), "ci95": ci}
+
+
 def sign_flip_p(values, reference):
     """Exact two-sided p that the values' mean differs from `reference` (every sign flip)."""
     if len(values) < 2 or reference is None:
@@ -150,13 +178,15 @@ def campaign(out, first, last, metric="cd", references=None):
                 "n": len(v)} for e, v in by.items()}
     tests = {}
     if by.get("pretrained") and by.get("baseline"):
-        tests["pretrained_vs_baseline"] = {"p": permutation_p(by["pretrained"], by["baseline"]),
-                                           "difference": arms["pretrained"]["mean"] -
-                                           arms["baseline"]["mean"]}
+        tests["pretrained_vs_baseline"] = {
+            "p": permutation_p(by["pretrained"], by["baseline"]),
+            "p_min": exact_p_floor(math.comb(len(by["pretrained"]) + len(by["baseline"]),
+                                             len(by["pretrained"]))),
+            "difference": arms["pretrained"]["mean"] - arms["baseline"]["mean"]}
     for arm in ("pretrained", "baseline"):
         if by.get(arm):
-            tests[f"{arm}_vs_stationary"] = {"p": sign_flip_p(by[arm], stationary)}
-            tests[f"{arm}_vs_random"] = {"p": sign_flip_p(by[arm], random_cd)}
+            tests[f"{arm}_vs_stationary"] = against_reference(by[arm], stationary)
+            tests[f"{arm}_vs_random"] = against_reference(by[arm], random_cd)
     # Secondary, descriptive: the per-action mean, what the reward optimises.
     secondary = by_encoder(runs, f"per_action_{metric}")
     per_action_summary = {

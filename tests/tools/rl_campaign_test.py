@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """tools/rl_campaign.py on fabricated logs whose answers are known by hand: the time-weighted
 endpoint, the exact permutation p of 5 against 5 fully separated runs (2 of the 252 splits are
-as extreme, so p = 2/252), the sign-flip p against a reference (2 of 2^5 flips) and a run too
-short for the endpoint window."""
+as extreme, so p = 2/252), the sign-flip p against a reference (2 of 2^5 flips), each test's
+smallest possible p, the difference from a reference with its t interval, and a run too short
+for the endpoint window."""
 import json
 import os
 import sys
@@ -68,6 +69,15 @@ with tempfile.TemporaryDirectory() as out:
     # Every pretrained endpoint lies below 0.6: 2 of the 32 sign patterns are as extreme.
     p = summary["tests"]["pretrained_vs_stationary"]["p"]
     check(abs(p - 2 / 32) < 1e-12, f"sign-flip p {p}, expected 2/32")
+    # That is the floor of 5 sign flips (p < 0.05 is out of reach), so the test carries the mean
+    # difference, 0.495 - 0.6, and its t interval (differences -0.125 ... -0.085, sd 0.0158).
+    t = summary["tests"]["pretrained_vs_stationary"]
+    check(abs(t["p_min"] - 2 / 32) < 1e-12 and
+          abs(summary["tests"]["pretrained_vs_baseline"]["p_min"] - 2 / 252) < 1e-12,
+          f"p floors {t['p_min']}, {summary['tests']['pretrained_vs_baseline']['p_min']}")
+    half = 2.7764451051977987 * 0.01 * (2.5 ** 0.5) / (5 ** 0.5)  # t(0.975, 4) sd / sqrt(5)
+    check(abs(t["difference"] + 0.105) < 1e-12 and abs(t["ci95"][0] - (-0.105 - half)) < 1e-9 and
+          abs(t["ci95"][1] - (-0.105 + half)) < 1e-9, f"difference and interval {t}")
     check(summary["arms"]["baseline"]["n"] == 5, "five baseline runs")
     task = summary["task"]
     check(task["name"] == "rl: cd" and task["ci95"][0] < task["ratio"] < task["ci95"][1] and
@@ -88,6 +98,8 @@ with tempfile.TemporaryDirectory() as out:
     check(not any(r["seed"] == 7 for r in summary["runs"]), "this folder's own references left out")
     p = summary["tests"]["pretrained_vs_baseline"]["p"]
     check(abs(p - 2 / 20) < 1e-12, f"3 against 3 fully separated: p = 2/20, got {p}")
+    check(abs(summary["tests"]["baseline_vs_stationary"]["p_min"] - 2 / 8) < 1e-12,
+          "3 sign flips: p cannot go below 2/8")
     # Issue 26's row: per seed baseline 1.75 * 0.6 against pretrained 1.75 * 0.35 (time-weighted
     # 0.2 and 0.4), the same ratio 0.6 / 0.35 for every seed, so no interval.
     task = summary["task"]

@@ -24,7 +24,7 @@ can reach p < 0.05 against a reference, however far below it every run ends (2/8
 The arm-vs-reference tests therefore also hold `difference` (mean endpoint - reference) and its
 95% t interval `ci95` (scipy.stats.ttest_1samp, the reference taken as fixed): an arm is read as
 below a reference when the whole interval is (declared in session 22, before any endpoint of
-the campaign existed).
+the campaign was computed).
 The summary holds `runs` (encoder, seed, episodes, actions_per_episode, endpoint_<metric>,
 per_action_<metric>), `references` (stationary_<metric>, random_<metric>), `arms` (mean, std, n
 per encoder), `tests` (p, p_min; against a reference also difference, ci95), `task` (issue 26's row: see task_row) and `per_action`: secondary and

@@ -9,8 +9,9 @@
 #   tools/campaign.sh status [NAME] each case's simulated time and the log's last line
 #   tools/campaign.sh stop   NAME   stop the solvers and the driver (SIGTERM); the next start
 #                                   goes on from each case's last written time
-#   tools/campaign.sh drain  NAME   a study (perception-paper): start no new job, let the running
-#                                   ones finish (a perceive run does not resume), then end
+#   tools/campaign.sh drain  NAME   a study: start no new job, let the running ones finish, then
+#                                   end (`stop` loses each job's steps since its checkpoint, and
+#                                   all of a perceive job from binaries before perceive had them)
 #   tools/campaign.sh pack   NAME   pack every unfinished case of a stopped NAME into
 #                                   data/partial/NAME/<case>.tar.xz
 # Campaigns (NAME):

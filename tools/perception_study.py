@@ -28,9 +28,10 @@ study; tests pass a tiny plan):
     candidates (an amendment, docs/perception-study.md).
 A plan may add "targets" (perceive config overrides per perception target, issue 26: each in
 perceive/<target>/) and "pretrained_from" (another study folder whose pretrain/ encoders it uses).
-A job is done when its summary.json exists; pretraining resumes from its checkpoint, an
-unfinished perceive run starts again. SIGTERM stops the running jobs (resume with `run`); a file
-STUDY/drain lets them finish and starts no other.
+A job is done when its summary.json exists; an unfinished job resumes from its checkpoint (a
+perceive run without one, or from a driver before perceive had checkpoints, starts again).
+SIGTERM stops the running jobs (resume with `run`: each loses what it did since its last
+checkpoint); a file STUDY/drain lets them finish and starts no other.
 """
 import argparse
 import functools
@@ -157,14 +158,17 @@ def command_of(job, driver):
             cmd.append("--resume")
         return cmd
     pretrained = [f"h{h}={w}" for h, w in zip(job["horizons"], job["pretrained"])]
-    return [driver, "perceive", "--train", job["train"], "--test", *job["tests"], "--pretrained",
-            *pretrained, "--out", str(folder), "--config", str(config), "--no-plot"]
+    cmd = [driver, "perceive", "--train", job["train"], "--test", *job["tests"], "--pretrained",
+           *pretrained, "--out", str(folder), "--config", str(config), "--no-plot"]
+    if (folder / "checkpoint.json").exists():
+        cmd.append("--resume")
+    return cmd
 
 
 def start_job(job, driver):
     folder = Path(job["folder"])
-    if job["kind"] == "perceive" and folder.exists():
-        shutil.rmtree(folder)  # an unfinished perceive run starts again
+    if job["kind"] == "perceive" and folder.exists() and not (folder / "checkpoint.json").exists():
+        shutil.rmtree(folder)  # an unfinished perceive run without a checkpoint starts again
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "config.json").write_text(json.dumps(job["config"], indent=1) + "\n")
     log = open(folder / "driver.log", "a")
@@ -194,7 +198,7 @@ def run(args):
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     # STUDY/drain (campaign.sh drain): start no new job, let the running ones finish, then end,
-    # so that a session can end without losing a half-done perceive run (they do not resume).
+    # so that a session can end without losing the steps since their last checkpoints.
     drain = study / "drain"
     drain.unlink(missing_ok=True)
     failed = []

@@ -57,7 +57,8 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
   auto options = std::make_shared<Options>();
   CLI::App* command = app.add_subcommand("perceive",
                                          "Obstacle perception (docs/paper.md section 5): "
-                                         "pretrained vs baseline agents on the test sets");
+                                         "pretrained vs baseline agents on the test sets, "
+                                         "resumable");
   command->add_option("--train", options->run.train, "Labelled training data set (DIR/train.h5)");
   command->add_option("--test", options->run.tests, "Test data sets (DIR/test1.h5 ...)")
       ->expected(1, -1);
@@ -75,6 +76,11 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
   command->add_option("--seeds", options->seeds, "Seeds per agent (overrides the config)")
       ->check(CLI::Range(1, 1000));
   command->add_flag("--no-plot", options->noPlot, "Do not make the PNG figures");
+  command->add_flag("--resume", options->run.resume,
+                    "Continue from RUN/checkpoint.json (same results as an uninterrupted run)");
+  command->add_option("--stop-after-step", options->run.stopAfterStep,
+                      "Testing aid: stop after this step (seed k's step s counts k * steps + s) "
+                      "as if killed");
   command->add_flag("--help-config", options->helpConfig,
                     "Print every config field with its default and allowed range");
   command->callback([options, commandLine]() {
@@ -90,8 +96,7 @@ void addPerceiveCommand(CLI::App& app, const CommandLine& commandLine) {
     options->run.pretrained = parsePretrainedAgents(options->pretrained);
     options->run.commandLine = commandLine;
     options->run.plot = !options->noPlot;
-    const RunLock lock(options->run.out, commandLine);  // one perceive per RUN folder
-    runPerceive(options->run);
+    runPerceive(options->run);  // its RunFolder holds RUN's lock: one perceive per folder
   });
 }
 

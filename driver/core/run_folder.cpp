@@ -43,6 +43,11 @@ void RunFolder::writeCheckpoint(json checkpoint) const {
   writeCheckpointFile(file("checkpoint.json"), file("checkpoint.prev.json"), std::move(checkpoint));
 }
 
+void RunFolder::discardCheckpoints() const {
+  fs::remove(file("checkpoint.json"));
+  fs::remove(file("checkpoint.prev.json"));
+}
+
 void RunFolder::cutLog(const std::string& name, const std::function<bool(const json&)>& keep,
                        const std::vector<json>& extra) const {
   std::string text;

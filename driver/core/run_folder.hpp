@@ -42,6 +42,9 @@ class RunFolder {
   // or neither is readable.
   nlohmann::json readCheckpoint(std::ostream& progress, std::string& used) const;
   void writeCheckpoint(nlohmann::json checkpoint) const;
+  // Removes checkpoint.json and checkpoint.prev.json: for a stage whose final files leave nothing
+  // to resume (perceive), so that the same command can run into the folder again.
+  void discardCheckpoints() const;
 
   // Rewrites RUN/name keeping the lines for which `keep` is true, then `extra` (a resume: the
   // lines the checkpoint covers). A missing log counts as empty.

@@ -13,6 +13,7 @@
 
 #include "driver/core/file_util.hpp"
 #include "driver/core/manifest.hpp"
+#include "driver/core/run_folder.hpp"
 #include "driver/stages/perceive_data.hpp"
 #include "driver/stages/training_data.hpp"
 #include "learning/adam.h"
@@ -30,6 +31,11 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kEvaluationBatch = 256;
 const char* kHead = "perception";
+const char* kCheckpointFormat = "perceptfoam perceive checkpoint v1";
+
+// JSON has no infinity: an agent's "not yet" minimum travels as null.
+json finiteOrNull(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+double infinityIfNull(const json& j) { return j.is_null() ? kInf : j.get<double>(); }
 
 // The hidden states of a probe's windows. With the encoder and the GRU frozen (trainEncoder
 // false) a window's state never changes, so it is computed once instead of at every step and
@@ -250,16 +256,41 @@ json dataManifest(const PerceiveData& d, const PerceiveConfig& c) {
   return m;
 }
 
-// The configuration of this invocation: the file's (or the defaults), --seeds over it; the
-// learning module's threads set before anything is computed.
-PerceiveConfig resolveConfig(const PerceiveOptions& options) {
-  if (options.out.empty()) throw TrainingError("perceive: --out RUN is required");
+// The configuration of this invocation: the file's (or the defaults), --seeds over it. On
+// --resume, the checkpoint's, which a given file (or --seeds) must repeat but for the thread
+// count and checkpointEvery; `checkpoint` (and the file it came from) is filled then. The learning
+// module's threads are set before anything is computed.
+PerceiveConfig resolveConfig(const PerceiveOptions& options, const RunFolder& run,
+                             std::ostream& progress, json& checkpoint,
+                             std::string& checkpointUsed) {
   if (options.tests.empty())
     throw TrainingError("perceive: at least one --test data set is required");
   PerceiveConfig config = options.configPath.empty()
                               ? parsePerceiveConfig(json::object(), "<defaults>")
                               : loadPerceiveConfig(options.configPath);
   if (options.seeds > 0) config.seeds = options.seeds;
+  if (!options.resume) {
+    run.refuseCheckpoint();
+  } else {
+    checkpoint = run.readCheckpoint(progress, checkpointUsed);
+    const PerceiveConfig saved = parsePerceiveConfig(checkpoint.at("config"), checkpointUsed);
+    if (options.configPath.empty()) {
+      if (options.seeds > 0 && options.seeds != saved.seeds)
+        throw TrainingError("perceive: --seeds " + std::to_string(options.seeds) +
+                            " differs from the checkpoint's " + std::to_string(saved.seeds) + " (" +
+                            checkpointUsed + ")");
+      config = saved;
+    } else {
+      json a = saved.toJson(), b = config.toJson();
+      for (const char* free : {"threads", "checkpointEvery"})  // neither changes a result
+        a.erase(free), b.erase(free);
+      for (auto it = a.begin(); it != a.end(); ++it)
+        if (b[it.key()] != it.value())
+          throw TrainingError(options.configPath + ": field '" + it.key() +
+                              "' = " + b[it.key()].dump() + " differs from the checkpoint's " +
+                              it.value().dump() + " (" + checkpointUsed + ")");
+    }
+  }
   learning::set_num_threads(config.threads);
   for (const PretrainedAgent& p : options.pretrained)
     if (!fs::exists(p.weights))
@@ -267,20 +298,33 @@ PerceiveConfig resolveConfig(const PerceiveOptions& options) {
   return config;
 }
 
+const std::string& requireOut(const PerceiveOptions& options) {
+  if (options.out.empty()) throw TrainingError("perceive: --out RUN is required");
+  fs::create_directories(options.out);
+  return options.out;
+}
+
 // One invocation: every seed's agents trained on the same batches (log.jsonl, their weights),
-// then summary.json, predictions.json and the figures.
+// then summary.json, predictions.json and the figures. The run folder (RunFolder) holds the
+// lock, the manifest and the checkpoints; a resumed run goes on from its checkpoint's seed and
+// step with the state it holds (networks, optimisers, data order, minima, selected steps).
 class PerceiveRun {
  public:
   explicit PerceiveRun(const PerceiveOptions& options)
       : o_(options),
         progress_(options.progress ? *options.progress : std::cerr),
-        config_(resolveConfig(options)),
+        run_(requireOut(options), "perceive", kCheckpointFormat, options.commandLine, &progress_),
+        config_(resolveConfig(options, run_, progress_, checkpoint_, checkpointUsed_)),
         d_(loadPerceiveData(config_, options)),
-        logPath_(file("log.jsonl")) {
+        logPath_(run_.file("log.jsonl")),
+        data_(dataIdentity(d_)) {
     for (const PretrainedAgent& p : o_.pretrained) agentNames_.push_back(p.name);
     agentNames_.push_back("baseline");
-    writeManifest();
     startOutputs();
+    if (o_.resume)
+      resume();
+    else
+      start();
   }
 
   PerceiveResult run() {
@@ -292,33 +336,90 @@ class PerceiveRun {
               << " windows in " << d_.tests[0].name << "); " << config_.seeds << " seeds x "
               << agentNames_.size() << " agents x " << config_.steps << " steps, window "
               << config_.window << ", label lag " << config_.labelLag << "\n";
-    for (int k = 0; k < config_.seeds; ++k) trainSeed(k);
+    for (int k = firstSeed_; k < config_.seeds; ++k)
+      if (!trainSeed(k)) {
+        result_.wallSeconds = wall_.seconds();
+        return result_;  // stopAfterStep: as if killed
+      }
     const std::string text = summarise();
     finish(text);
     return result_;
   }
 
  private:
-  std::string file(const std::string& name) const { return (fs::path(o_.out) / name).string(); }
+  std::string file(const std::string& name) const { return run_.file(name); }
 
-  void writeManifest() {
-    fs::create_directories(o_.out);
+  // What a checkpoint must have been made from: every data set's content.
+  static json dataIdentity(const PerceiveData& d) {
+    json j = {{"train", {{"path", d.train.path}, {"fingerprint", fingerprint(d.train)}}},
+              {"tests", json::array()}};
+    for (const Series& t : d.tests)
+      j["tests"].push_back({{"path", t.path}, {"fingerprint", fingerprint(t)}});
+    return j;
+  }
+
+  void start() {
     fs::remove(logPath_);
-    manifest_ = makeManifest(config_.toJson(), config_.seed, o_.commandLine);
-    manifest_["stage"] = "perceive";
-    manifest_["pretrained"] = json::object();
-    for (const PretrainedAgent& p : o_.pretrained) manifest_["pretrained"][p.name] = p.weights;
-    manifest_.update(dataManifest(d_, config_));
-    writeJsonAtomically(file("manifest.json"), manifest_);
+    json manifest = makeManifest(config_.toJson(), config_.seed, o_.commandLine);
+    manifest["stage"] = "perceive";
+    manifest["pretrained"] = json::object();
+    for (const PretrainedAgent& p : o_.pretrained) manifest["pretrained"][p.name] = p.weights;
+    manifest.update(dataManifest(d_, config_));
+    run_.writeManifest(manifest);
+  }
+
+  // The finished seeds' numbers from the checkpoint, the log cut back to what it covers.
+  void resume() {
+    const json& saved = checkpoint_.at("data");
+    const auto differs = [&](const json& a, const json& b) {
+      return a.at("fingerprint").get<std::uint64_t>() != b.at("fingerprint").get<std::uint64_t>();
+    };
+    bool same = saved.at("tests").size() == data_.at("tests").size() &&
+                !differs(saved.at("train"), data_.at("train"));
+    for (size_t t = 0; same && t < data_.at("tests").size(); ++t)
+      same = !differs(saved.at("tests")[t], data_.at("tests")[t]);
+    if (!same)
+      throw TrainingError("perceive: --train and --test are not the data sets " + checkpointUsed_ +
+                          " was made from (" + saved.at("train").at("path").get<std::string>() +
+                          " and its " + std::to_string(saved.at("tests").size()) + " tests)");
+    if (checkpoint_.at("agentNames").get<std::vector<std::string>>() != agentNames_)
+      throw TrainingError("perceive: --pretrained names other agents than " + checkpointUsed_ +
+                          " (" + checkpoint_.at("agentNames").dump() + ")");
+    const json& completed = checkpoint_.at("completed");
+    for (const auto& [name, r] : completed.at("result").items()) {
+      PerceiveAgentResult& x = result_.agents[name];
+      x.minTestMse = r.at("minTestMse").get<std::vector<double>>();
+      x.minStep = r.at("minStep").get<std::vector<int>>();
+      x.selectedTestMse = r.at("selectedTestMse").get<std::vector<double>>();
+      x.selectedStep = r.at("selectedStep").get<std::vector<int>>();
+      x.finalTrainMse = r.at("finalTrainMse").get<std::vector<double>>();
+    }
+    summary_["agents"] = completed.at("summaryAgents");
+    predictions_["agents"] = completed.at("predictionsAgents");
+    evalSeconds_ = checkpoint_.value("evaluationSeconds", 0.0);
+    firstSeed_ = checkpoint_.at("seedIndex").get<int>();
+    const int step = checkpoint_.contains("agents") ? checkpoint_.at("step").get<int>() : -1;
+    stepsBefore_ = (long long)firstSeed_ * config_.steps + std::max(step, 0);
+    const std::uint64_t seed = config_.seed + std::uint64_t(firstSeed_);
+    run_.cutLog("log.jsonl", [&](const json& line) {
+      const std::uint64_t s = line.at("seed").get<std::uint64_t>();
+      return s < seed || (s == seed && line.at("step").get<int>() <= step);
+    });
+    run_.recordResume({{"seed", seed},
+                       {"step", std::max(step, 0)},
+                       {"checkpoint", checkpointUsed_},
+                       {"commandLine", o_.commandLine},
+                       {"manifest", makeManifest(json::object(), std::nullopt, o_.commandLine)}});
+    progress_ << "perceive: resuming " << o_.out << " at seed " << seed << " step "
+              << std::max(step, 0) << " from " << checkpointUsed_ << "\n";
   }
 
   // summary.json's and predictions.json's parts known before training: the tests, their labels.
   void startOutputs() {
-    summary_ = {
-        {"agents", json::object()}, {"tests", json::array()}, {"target", manifest_["target"]}};
+    const json target = dataManifest(d_, config_)["target"];
+    summary_ = {{"agents", json::object()}, {"tests", json::array()}, {"target", target}};
     for (const Series& s : d_.tests) summary_["tests"].push_back(s.name);
-    predictions_ = {
-        {"tests", json::object()}, {"agents", json::object()}, {"target", manifest_["target"]}};
+    predictions_ = {{"tests", json::object()}, {"agents", json::object()}, {"target", target}};
     for (size_t t = 0; t < d_.tests.size(); ++t) {
       predictions_["tests"][d_.tests[t].name] = {{"time", d_.tests[t].time},
                                                  {"obstacle_y", d_.tests[t].obstacleY},
@@ -343,26 +444,38 @@ class PerceiveRun {
     return labels;
   }
 
-  // Seed config.seed + k: its agents from their start, every one on the same batches.
-  void trainSeed(int k) {
+  // Seed config.seed + k: its agents from their start (or from the checkpoint taken inside it),
+  // every one on the same batches. Returns false when stopAfterStep stopped it.
+  bool trainSeed(int k) {
     const std::uint64_t seed = config_.seed + std::uint64_t(k);
     std::vector<Agent> agents = makeAgents(config_, o_, d_, seed);
-    if (!config_.trainEncoder && o_.freezeProbeFeatures)
-      for (Agent& a : agents) a.frozen = freezeFeatures(*a.net, d_, config_);
     learning::Rng rng(seed ^ 0xD1B54A32D192ED03ULL);
     BatchSchedule schedule(d_.firstStart, d_.lastStart, config_.batchSize / config_.chunks,
                            config_.chunks);
-    const auto evaluateAll = [&](int step) {
+    int step = 0;
+    if (k == firstSeed_ && checkpoint_.contains("agents")) {
+      restoreAgents(checkpoint_.at("agents"), agents);
+      learning::rng_from_json(checkpoint_.at("rng"), rng);
+      schedule.fromJson(checkpoint_.at("schedule"));
+      step = checkpoint_.at("step").get<int>();
+    }
+    // A probe's encoder never changes: its states from the restored one are the same.
+    if (!config_.trainEncoder && o_.freezeProbeFeatures)
+      for (Agent& a : agents) a.frozen = freezeFeatures(*a.net, d_, config_);
+    const auto evaluateAll = [&](int at) {
       const Stopwatch evalClock;
       for (Agent& a : agents)
-        appendJsonLine(logPath_, evaluateAgent(a, d_, config_, step, seed, schedule.epoch()));
+        appendJsonLine(logPath_, evaluateAgent(a, d_, config_, at, seed, schedule.epoch()));
       evalSeconds_ += evalClock.seconds();
     };
     // Only an agent whose encoder trains, or a probe without frozen states, reads the frames.
     const bool allFrozen = std::all_of(agents.begin(), agents.end(),
                                        [](const Agent& a) { return a.frozen != nullptr; });
-    evaluateAll(0);
-    for (int step = 1; step <= config_.steps; ++step) {
+    if (step == 0) evaluateAll(0);
+    int checkpointed = step;
+    const bool lastSeed = k + 1 == config_.seeds;
+    while (step < config_.steps) {
+      ++step;
       const std::vector<int> starts = schedule.next(rng);
       const auto batch = allFrozen
                              ? learning::WindowBatch<float>{}
@@ -373,15 +486,94 @@ class PerceiveRun {
       if (step % config_.evalEvery == 0 || step == config_.steps) {
         evaluateAll(step);
         showProgress(agents, seed, step, (long long)k * config_.steps + step, schedule.epoch());
+        if (step < config_.steps && step - checkpointed >= config_.checkpointEvery) {
+          saveCheckpoint(k, step, &agents, rng, schedule);
+          checkpointed = step;
+        }
       }
+      if (o_.stopAfterStep >= 0 && (long long)k * config_.steps + step >= o_.stopAfterStep &&
+          !(lastSeed && step == config_.steps))
+        return false;
     }
     for (Agent& a : agents) keepSeed(a, seed);
+    // The next seed starts from nothing but the finished seeds' numbers.
+    if (!lastSeed) saveCheckpoint(k + 1, 0, nullptr, rng, schedule);
+    return true;
+  }
+
+  json agentState(Agent& a) const {
+    return {{"name", a.name},
+            {"net", learning::net_to_json(*a.net)},
+            {"adam", a.adam->state_to_json()},
+            {"lossSum", a.lossSum},
+            {"lossN", a.lossN},
+            {"lastTrainMse", a.lastTrainMse},
+            {"lastTestMse", a.lastTestMse},
+            {"minTest", finiteOrNull(a.minTest)},
+            {"minTestRmse", a.minTestRmse},
+            {"trainMseAtMin", a.trainMseAtMin},
+            {"minStep", a.minStep},
+            {"selectedValidation", finiteOrNull(a.selectedValidation)},
+            {"selectedTest", finiteOrNull(a.selectedTest)},
+            {"selectedStep", a.selectedStep},
+            {"selectedPredictions", a.selectedPredictions}};
+  }
+
+  void restoreAgents(const json& states, std::vector<Agent>& agents) const {
+    for (size_t i = 0; i < agents.size(); ++i) {
+      const json& s = states.at(i);
+      Agent& a = agents[i];
+      learning::load_net_json(s.at("net"), *a.net, checkpointUsed_);
+      a.adam->state_from_json(s.at("adam"));
+      a.lossSum = s.at("lossSum").get<double>();
+      a.lossN = s.at("lossN").get<int>();
+      a.lastTrainMse = s.at("lastTrainMse").get<double>();
+      a.lastTestMse = s.at("lastTestMse").get<double>();
+      a.minTest = infinityIfNull(s.at("minTest"));
+      a.minTestRmse = s.at("minTestRmse").get<double>();
+      a.trainMseAtMin = s.at("trainMseAtMin").get<double>();
+      a.minStep = s.at("minStep").get<int>();
+      a.selectedValidation = infinityIfNull(s.at("selectedValidation"));
+      a.selectedTest = infinityIfNull(s.at("selectedTest"));
+      a.selectedStep = s.at("selectedStep").get<int>();
+      a.selectedPredictions = s.at("selectedPredictions");
+    }
+  }
+
+  // Seed index `k` at `step`: with the agents inside a seed, without them at a seed's start.
+  void saveCheckpoint(int k, int step, std::vector<Agent>* agents, const learning::Rng& rng,
+                      const BatchSchedule& schedule) {
+    json result = json::object();
+    for (const auto& [name, r] : result_.agents)
+      result[name] = {{"minTestMse", r.minTestMse},
+                      {"minStep", r.minStep},
+                      {"selectedTestMse", r.selectedTestMse},
+                      {"selectedStep", r.selectedStep},
+                      {"finalTrainMse", r.finalTrainMse}};
+    json ck = {{"format", kCheckpointFormat},
+               {"config", config_.toJson()},
+               {"data", data_},
+               {"agentNames", agentNames_},
+               {"seedIndex", k},
+               {"step", step},
+               {"completed",
+                {{"result", result},
+                 {"summaryAgents", summary_["agents"]},
+                 {"predictionsAgents", predictions_["agents"]}}},
+               {"evaluationSeconds", evalSeconds_}};
+    if (agents) {
+      ck["agents"] = json::array();
+      for (Agent& a : *agents) ck["agents"].push_back(agentState(a));
+      ck["rng"] = learning::rng_to_json(rng);
+      ck["schedule"] = schedule.toJson();
+    }
+    run_.writeCheckpoint(ck);
   }
 
   void showProgress(const std::vector<Agent>& agents, std::uint64_t seed, int step, long long done,
                     int epoch) {
     const long long totalSteps = (long long)config_.seeds * config_.steps;
-    const double rate = double(done) / std::max(loopClock_.seconds(), 1e-9);
+    const double rate = double(done - stepsBefore_) / std::max(loopClock_.seconds(), 1e-9);
     std::ostringstream text;
     text.precision(4);
     text << "perceive: seed " << seed << " step " << step << "/" << config_.steps << " epoch "
@@ -469,10 +661,13 @@ class PerceiveRun {
     summary_["wallSeconds"] = result_.wallSeconds;
     summary_["evaluationSeconds"] = evalSeconds_;
     summary_["trainingSeconds"] = loopClock_.seconds() - evalSeconds_;
-    summary_["stepsPerSecond"] = double(totalSteps) / std::max(loopClock_.seconds(), 1e-9);
+    summary_["stepsPerSecond"] =
+        double(totalSteps - stepsBefore_) / std::max(loopClock_.seconds(), 1e-9);
     summary_["agentsPerStep"] = agentNames_.size();
     writeJsonAtomically(file("summary.json"), summary_);
     writeFileAtomically(file("predictions.json"), predictions_.dump());
+    run_.discardCheckpoints();  // the final files hold it all
+    result_.finished = true;
     std::cout << text << std::flush;
     if (o_.plot) {
       const std::string problem = runPlotScript("plot_perceive.py", {o_.out});
@@ -485,11 +680,17 @@ class PerceiveRun {
   const PerceiveOptions& o_;
   std::ostream& progress_;
   const Stopwatch wall_;
+  const RunFolder run_;
+  json checkpoint_;             // read by resolveConfig on --resume
+  std::string checkpointUsed_;  // the file it came from (checkpoint.json or .prev)
   const PerceiveConfig config_;
   const PerceiveData d_;
   const std::string logPath_;
+  const json data_;                      // dataIdentity: what a checkpoint was made from
   std::vector<std::string> agentNames_;  // the pretrained agents', then "baseline"
-  json manifest_, summary_, predictions_;
+  json summary_, predictions_;
+  int firstSeed_ = 0;          // the seed index this invocation starts at (a resume's)
+  long long stepsBefore_ = 0;  // steps of earlier invocations (for the rate shown)
   PerceiveResult result_;
   Stopwatch loopClock_;  // from the end of the set-up: the training and its evaluations
   double evalSeconds_ = 0;

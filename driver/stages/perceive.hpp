@@ -15,8 +15,11 @@
 //                     ratios baseline / pretrained
 //   predictions.json  inferred vs real target on each test set at each agent's selected step
 //   <agent>_seed<k>.json  final weights of each agent
-//   manifest.json     config, seeds, versions, git revision, data sets
+//   manifest.json     config, seeds, versions, git revision, data sets (and every resume)
 //   errors.png, trajectories.png   tools/plot_perceive.py
+//   checkpoint.json   while it runs (checkpointEvery): `--resume` continues a killed run and
+//                     writes the same log.jsonl, predictions.json and weights, bit for bit, as
+//                     one never stopped; removed once the run's final files are written
 #pragma once
 
 #include <cstdint>
@@ -50,6 +53,7 @@ struct PerceiveConfig {
   int evalEvery = 50;
   int evalStride = 1;
   int trainEvalWindows = 1024;
+  int checkpointEvery = 500;
   int seeds = 3;
   std::uint64_t seed = 1;
   int threads = 1;
@@ -82,6 +86,10 @@ struct PerceiveOptions {
   bool plot = true;
   std::vector<std::string> commandLine;
   std::ostream* progress = nullptr;  // nullptr: std::cerr
+  bool resume = false;               // continue from RUN/checkpoint.json
+  // Testing aid: stop after this training step, counted over the seeds one after the other
+  // (seed k's step s is k * steps + s), as if killed: no final files.
+  long long stopAfterStep = -1;
   // A probe (trainEncoder false) computes its windows' hidden states once, a fraction of the work;
   // its log agrees to float rounding with false, which computes them at every step (as before).
   bool freezeProbeFeatures = true;
@@ -101,6 +109,7 @@ struct PerceiveResult {
   std::map<std::string, PerceiveAgentResult> agents;  // the pretrained agents' names, "baseline"
   double ratio = 0;  // mean baseline / mean first pretrained agent (0 without one)
   double wallSeconds = 0;
+  bool finished = false;  // false after stopAfterStep
 };
 
 PerceiveResult runPerceive(const PerceiveOptions& options);

@@ -87,6 +87,11 @@ const ConfigSchema<PerceiveConfig>& perceiveConfigSchema() {
         "evenly spaced training windows scored for the train MSE",
         [](auto& c) -> auto& { return c.trainEvalWindows; });
     s.integer(
+        "checkpointEvery", {1, 100000000},
+        "steps between checkpoints (taken at the first evaluation this many steps after the "
+        "last, and at the end of each seed): what a killed run loses before --resume",
+        [](auto& c) -> auto& { return c.checkpointEvery; });
+    s.integer(
         "seeds", {1, 1000}, "seeds per agent (seed, seed + 1, ...)",
         [](auto& c) -> auto& { return c.seeds; });
     s.seed(

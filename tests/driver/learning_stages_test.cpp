@@ -516,6 +516,98 @@ TEST(Perceive, AProbeTrainsOnlyItsHeadOnStatesComputedOnce) {
             0.5 * linesOf(lines, "pretrained", 1)[0]["test_mse_mean"].get<double>());
 }
 
+// A run stopped twice, as a kill would (inside seed 1 after its checkpoint at step 30, with a log
+// line past it; inside seed 2 before any checkpoint of it), and resumed each time writes the same
+// log, predictions and weights, to the bit, as a run never stopped: a fine-tuned one with a
+// validation slice, and a probe on frozen states selecting on the tests (no validation).
+TEST(Perceive, KilledAndResumedRunEqualsUninterruptedBitForBit) {
+  TempFolder folder;
+  std::ostringstream log;
+  const std::string weights = pretrainOnWaves(folder, log);
+  const std::vector<json> variants = {{{"validationFraction", 0.2}, {"labelUnits", 30}},
+                                      {{"trainEncoder", false}}};
+  for (const json& variant : variants) {
+    SCOPED_TRACE(variant.dump());
+    json changes = {{"seeds", 2}, {"evalEvery", 10}, {"checkpointEvery", 30}};
+    changes.update(variant);
+    PerceiveOptions o = perceiveOnWaves(folder, log, changes);
+    o.pretrained = parsePretrainedAgents({weights});
+    o.out = folder.file("straight");
+    std::filesystem::remove_all(o.out);
+    ASSERT_TRUE(runPerceive(o).finished);
+
+    o.out = folder.file("resumed");
+    std::filesystem::remove_all(o.out);
+    o.stopAfterStep = 47;  // seed 1: evaluated at 40, checkpoint at 30
+    EXPECT_FALSE(runPerceive(o).finished);
+    EXPECT_EQ(readJsonLines(folder.file("resumed/log.jsonl")).size(), 2u * 5u);  // 0, 10, .., 40
+    EXPECT_TRUE(std::filesystem::exists(folder.file("resumed/checkpoint.json")));
+    EXPECT_NE(errorOf([&] { runPerceive(o); }).find("already holds a checkpoint (perceive)"),
+              std::string::npos);
+    o.resume = true;
+    o.stopAfterStep = 60 + 25;  // seed 2: evaluated at 20, no checkpoint since its start
+    std::ostringstream resumedLog;
+    o.progress = &resumedLog;
+    EXPECT_FALSE(runPerceive(o).finished);
+    o.progress = &log;
+    // It went on from the checkpoint, not from the seed's start.
+    EXPECT_NE(resumedLog.str().find("resuming " + o.out + " at seed 1 step 30"), std::string::npos)
+        << resumedLog.str();
+    EXPECT_EQ(resumedLog.str().find("seed 1 step 20/60"), std::string::npos) << resumedLog.str();
+    EXPECT_NE(resumedLog.str().find("seed 1 step 40/60"), std::string::npos) << resumedLog.str();
+    EXPECT_TRUE(std::filesystem::exists(folder.file("resumed/baseline_seed1.json")));
+    o.stopAfterStep = -1;
+    ASSERT_TRUE(runPerceive(o).finished);
+
+    for (const char* name : {"log.jsonl", "predictions.json", "pretrained_seed1.json",
+                             "baseline_seed1.json", "pretrained_seed2.json", "baseline_seed2.json"})
+      EXPECT_EQ(readText(folder.file(std::string("resumed/") + name)),
+                readText(folder.file(std::string("straight/") + name)))
+          << name;
+    json resumed = learning::read_json_file(folder.file("resumed/summary.json"));
+    json straight = learning::read_json_file(folder.file("straight/summary.json"));
+    for (const char* clock :
+         {"wallSeconds", "evaluationSeconds", "trainingSeconds", "stepsPerSecond"})
+      resumed.erase(clock), straight.erase(clock);
+    EXPECT_EQ(resumed, straight);
+    EXPECT_FALSE(std::filesystem::exists(folder.file("resumed/checkpoint.json")));
+    EXPECT_EQ(learning::read_json_file(folder.file("resumed/manifest.json"))["resumes"].size(), 2u);
+  }
+}
+
+// --resume refuses what would not continue the same run, naming why.
+TEST(Perceive, ResumeChecksItsInputs) {
+  TempFolder folder;
+  std::ostringstream log;
+  const std::string weights = pretrainOnWaves(folder, log);
+  PerceiveOptions o = perceiveOnWaves(folder, log, {{"evalEvery", 10}, {"checkpointEvery", 10}});
+  o.pretrained = parsePretrainedAgents({weights});
+  o.out = folder.file("run");
+  o.resume = true;
+  EXPECT_NE(errorOf([&] { runPerceive(o); }).find("--resume needs a checkpoint.json"),
+            std::string::npos);
+  o.resume = false;
+  o.stopAfterStep = 15;
+  runPerceive(o);
+  o.resume = true;
+  o.stopAfterStep = -1;
+  const std::string changed = perceiveOnWaves(folder, log, {{"evalEvery", 10}, {"steps", 90}})
+                                  .configPath;  // rewrites perceive.json with 90 steps
+  o.configPath = changed;
+  EXPECT_NE(
+      errorOf([&] { runPerceive(o); }).find("field 'steps' = 90 differs from the checkpoint's"),
+      std::string::npos);
+  o.configPath.clear();  // the checkpoint's config
+  o.pretrained = parsePretrainedAgents({"h1=" + weights});
+  EXPECT_NE(errorOf([&] { runPerceive(o); }).find("--pretrained names other agents"),
+            std::string::npos);
+  o.pretrained = parsePretrainedAgents({weights});
+  writeWave(folder.file("test1.h5"), 120, 2.2);  // another test set under the same name
+  EXPECT_NE(errorOf([&] { runPerceive(o); }).find("are not the data sets"), std::string::npos);
+  writeWave(folder.file("test1.h5"), 120, 2.1);
+  EXPECT_TRUE(runPerceive(o).finished);
+}
+
 TEST(Perceive, EachTargetFollowsItsDefinitionAndIsLearned) {
   TempFolder folder;
   writeWave(folder.file("train.h5"), 600, 0.3);

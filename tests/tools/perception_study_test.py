@@ -6,6 +6,7 @@ driver on committed data (plan, run, resume of one job, analyse).
 """
 import json
 import math
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -69,7 +70,7 @@ plan = {
                  "checkpointEvery": 10, "validationFraction": 0.1, "validationWindows": 64},
     "perceive": {"window": 20, "labelLag": 25, "batchSize": 16, "chunks": 2, "steps": 20,
                  "evalEvery": 5, "evalStride": 10, "trainEvalWindows": 64,
-                 "validationFraction": 0.2, "seeds": 1},
+                 "validationFraction": 0.2, "seeds": 1, "checkpointEvery": 5},
     "protocols": {"full": {"trainEncoder": True}, "probe": {"trainEncoder": False}},
     "label_units": [40, 100],
     "paper_ratio": 1.61,
@@ -108,6 +109,22 @@ with tempfile.TemporaryDirectory() as tmp:
     check([e["job"] for e in events if e["event"] == "start"]
           == ["obstacle_y: perceive probe 100 units seed 2"],
           f"resume ran {events}")
+    # A perceive job killed after its checkpoint at step 10 goes on from it with --resume.
+    job = next(j for j in study.jobs_of(folder, study.load_plan(folder), root)
+               if j["name"] == "obstacle_y: perceive full 40 units seed 1")
+    job_folder = Path(job["folder"])
+    shutil.rmtree(job_folder)
+    job_folder.mkdir(parents=True)
+    (job_folder / "config.json").write_text(json.dumps(job["config"]))
+    killed = subprocess.run(study.command_of(job, driver) + ["--stop-after-step", "12"],
+                            capture_output=True, text=True)
+    check(killed.returncode == 0 and (job_folder / "checkpoint.json").exists()
+          and not (job_folder / "summary.json").exists(), f"stopped job: {killed.stderr}")
+    r = run("run", str(folder), "--driver", driver)
+    log = (job_folder / "driver.log").read_text()
+    check(r.returncode == 0 and "perceive: resuming" in log and "at seed 1 step 10" in log
+          and (job_folder / "summary.json").exists()
+          and not (job_folder / "checkpoint.json").exists(), f"resumed job: {r.stdout}\n{log}")
     # A changed protocol is refused in the same folder.
     plan_file.write_text(json.dumps(dict(plan, seeds=[1, 2, 3])))
     r = run("plan", str(folder), "--plan", str(plan_file))

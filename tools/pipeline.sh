@@ -42,6 +42,7 @@ echo '{"window": 10, "batchSize": 16, "chunks": 2, "steps": 300, "logEvery": 25,
 
 step 5 "perception: pretrained vs baseline, 2 seeds, on the 4 test sets"
 log perceive
+rm -rf "$run/perceive"
 echo '{"window": 10, "labelLag": 5, "batchSize": 16, "chunks": 2, "steps": 200, "evalEvery": 10,
   "trainEvalWindows": 64, "seeds": 2}' > "$run/perceive.json"
 "$driver" perceive --train "$D/train.h5" --test "$D"/test{1,2,3,4}.h5 \

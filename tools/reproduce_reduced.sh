@@ -37,11 +37,14 @@ pretrain() {
   $D pretrain --data "$DATASETS/train.h5" --out "$out" "$@" "${resume[@]}"
 }
 
-# perceive ENCODER OUT: the SEEDS-seed perception comparison with the pretrained ENCODER.
+# perceive ENCODER OUT: the SEEDS-seed perception comparison with the pretrained ENCODER; resumes
+# from its checkpoint after a kill.
 perceive() {
   [ -f "$2/summary.json" ] && return 0
+  local resume=()
+  [ -f "$2/checkpoint.json" ] && resume=(--resume)
   $D perceive --train "$DATASETS/train.h5" --test "$DATASETS"/test{1,2,3,4}.h5 \
-    --pretrained "$1" --out "$2" --seeds "$SEEDS"
+    --pretrained "$1" --out "$2" --seeds "$SEEDS" "${resume[@]}"
 }
 
 for stage in "${stages[@]}"; do

@@ -398,20 +398,23 @@ class PerceiveRun {
     predictions_["agents"] = completed.at("predictionsAgents");
     evalSeconds_ = checkpoint_.value("evaluationSeconds", 0.0);
     firstSeed_ = checkpoint_.at("seedIndex").get<int>();
-    const int step = checkpoint_.contains("agents") ? checkpoint_.at("step").get<int>() : -1;
-    stepsBefore_ = (long long)firstSeed_ * config_.steps + std::max(step, 0);
+    const int step = checkpoint_.at("step").get<int>();  // 0 at a seed's start (no agents)
+    stepsBefore_ = (long long)firstSeed_ * config_.steps + step;
     const std::uint64_t seed = config_.seed + std::uint64_t(firstSeed_);
+    // The earlier seeds' lines, and this seed's up to the checkpoint; at a seed's start, whose
+    // step-0 evaluation is made again, none of this seed's.
+    const int lastKept = checkpoint_.contains("agents") ? step : -1;
     run_.cutLog("log.jsonl", [&](const json& line) {
       const std::uint64_t s = line.at("seed").get<std::uint64_t>();
-      return s < seed || (s == seed && line.at("step").get<int>() <= step);
+      return s < seed || (s == seed && line.at("step").get<int>() <= lastKept);
     });
     run_.recordResume({{"seed", seed},
-                       {"step", std::max(step, 0)},
+                       {"step", step},
                        {"checkpoint", checkpointUsed_},
                        {"commandLine", o_.commandLine},
                        {"manifest", makeManifest(json::object(), std::nullopt, o_.commandLine)}});
-    progress_ << "perceive: resuming " << o_.out << " at seed " << seed << " step "
-              << std::max(step, 0) << " from " << checkpointUsed_ << "\n";
+    progress_ << "perceive: resuming " << o_.out << " at seed " << seed << " step " << step
+              << " from " << checkpointUsed_ << "\n";
   }
 
   // summary.json's and predictions.json's parts known before training: the tests, their labels.

@@ -2,11 +2,13 @@
 // overwritten in the middle, changed by one digit or deleted; the resume must say which file is
 // unreadable, continue from the previous checkpoint and end exactly as an undisturbed run (rl on
 // the synthetic environment: the log.jsonl learning curve bit for bit; pretrain: loss.jsonl and
-// encoder.json byte for byte). With both checkpoints damaged the resume must refuse, naming them.
+// encoder.json byte for byte; perceive: log.jsonl, predictions.json and the weights byte for
+// byte). With both checkpoints damaged the resume must refuse, naming them.
 #include <gtest/gtest.h>
 
 #include <sstream>
 
+#include "driver/stages/perceive.hpp"
 #include "driver/stages/pretrain.hpp"
 #include "driver/stages/rl.hpp"
 #include "tests/faults/fault_util.hpp"
@@ -237,6 +239,89 @@ TEST_F(PretrainCheckpointFaults, WriteFailureRightAfterAFallBackLosesNothing) {
   EXPECT_TRUE(same) << again << "\n" << log.str();
   recordFault("pretrain checkpoint write fails right after a fall-back", 1, clear && same ? 1 : 0,
               same ? 0 : 1);
+}
+
+// ---- perceive ----
+
+// Built once: an encoder pretrained on the wave, an undisturbed perceive run of 40 steps and one
+// stopped after step 27 (checkpoint.json at step 20, checkpoint.prev.json at step 10).
+class PerceiveCheckpointFaults : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempFolder;
+    writeDataSet(dir_->file("train.h5"), waveDataSet(300));
+    writeDataSet(dir_->file("test1.h5"), waveDataSet(120, 2.1));
+    std::ostringstream log;
+    runPretrain(pretrainOptions(dir_->file("train.h5"), dir_->file("pre"),
+                                writeJson(dir_->file("pretrain.json"), faultPretrainConfig()),
+                                log));
+    config_ = writeJson(dir_->file("perceive.json"), {{"window", 8},
+                                                      {"labelLag", 4},
+                                                      {"batchSize", 16},
+                                                      {"chunks", 2},
+                                                      {"steps", 40},
+                                                      {"evalEvery", 10},
+                                                      {"checkpointEvery", 10},
+                                                      {"evalStride", 2},
+                                                      {"trainEvalWindows", 32},
+                                                      {"seeds", 1}});
+    runPerceive(options(dir_->file("straight"), log));
+    PerceiveOptions part = options(dir_->file("part"), log);
+    part.stopAfterStep = 27;
+    runPerceive(part);
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static PerceiveOptions options(const std::string& out, std::ostream& log) {
+    PerceiveOptions o;
+    o.train = dir_->file("train.h5");
+    o.tests = {dir_->file("test1.h5")};
+    o.pretrained = {{"pretrained", dir_->file("pre/encoder.json")}};
+    o.out = out;
+    o.configPath = config_;
+    o.plot = false;
+    o.progress = &log;
+    return o;
+  }
+  static TempFolder* dir_;
+  static std::string config_;
+};
+TempFolder* PerceiveCheckpointFaults::dir_ = nullptr;
+std::string PerceiveCheckpointFaults::config_;
+
+TEST_F(PerceiveCheckpointFaults, DamagedNewestCheckpointFallsBackAndEndsAsTheUndisturbedRun) {
+  const std::vector<std::string> files = {"log.jsonl", "predictions.json", "pretrained_seed1.json",
+                                          "baseline_seed1.json"};
+  int runs = 0, survived = 0, lost = 0;
+  for (const Damage& damage : checkpointDamages()) {
+    SCOPED_TRACE(damage.name);
+    const std::string out = dir_->file("damaged-" + std::to_string(runs));
+    copyTree(dir_->file("part"), out);
+    const std::string checkpoint = out + "/checkpoint.json";
+    applyDamage(checkpoint, damage);
+    ++runs;
+    std::ostringstream log;
+    PerceiveOptions resume = options(out, log);
+    resume.resume = true;
+    const std::string error = errorOf([&] { runPerceive(resume); });
+    const bool told =
+        contains(log.str(), checkpoint) &&
+        contains(log.str(), "using the previous checkpoint " + out + "/checkpoint.prev.json");
+    bool same = error == "(no error)";
+    for (const std::string& f : files)
+      same = same && readText(out + "/" + f) == readText(dir_->file("straight/" + f));
+    EXPECT_EQ(error, "(no error)");
+    EXPECT_TRUE(told) << log.str();
+    EXPECT_TRUE(same) << "the resumed run differs from the undisturbed one";
+    if (damage.name != "deleted") {
+      EXPECT_TRUE(fs::exists(checkpoint + ".damaged"));
+    }
+    survived += told && same;
+    lost += !same;
+  }
+  recordFault("damaged perceive checkpoint.json (6 kinds)", runs, survived, lost);
 }
 
 }  // namespace

@@ -10,6 +10,16 @@ namespace perceptfoam {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
+void requireCheckpointConfig(json saved, json given, const std::vector<std::string>& free,
+                             const std::string& givenSource, const std::string& checkpointUsed) {
+  for (const std::string& field : free) saved.erase(field), given.erase(field);
+  for (auto it = saved.begin(); it != saved.end(); ++it)
+    if (given[it.key()] != it.value())
+      throw TrainingError(givenSource + ": field '" + it.key() + "' = " + given[it.key()].dump() +
+                          " differs from the checkpoint's " + it.value().dump() + " (" +
+                          checkpointUsed + ")");
+}
+
 RunFolder::RunFolder(std::string dir, std::string stage, std::string checkpointFormat,
                      const std::vector<std::string>& commandLine, std::ostream* messages)
     : dir_(std::move(dir)),

@@ -21,6 +21,13 @@
 
 namespace perceptfoam {
 
+// A resume's config check: every field of the checkpoint's config `saved` must have the same
+// value in `given` (read from `givenSource`), but the `free` ones (that change no result). Throws
+// TrainingError "<givenSource>: field 'F' = V differs from the checkpoint's W (<checkpointUsed>)".
+void requireCheckpointConfig(nlohmann::json saved, nlohmann::json given,
+                             const std::vector<std::string>& free, const std::string& givenSource,
+                             const std::string& checkpointUsed);
+
 class RunFolder {
  public:
   // Creates `dir` when missing and takes its lock (RunLockBusy when another live process holds it;

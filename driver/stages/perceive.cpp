@@ -281,14 +281,8 @@ PerceiveConfig resolveConfig(const PerceiveOptions& options, const RunFolder& ru
                             checkpointUsed + ")");
       config = saved;
     } else {
-      json a = saved.toJson(), b = config.toJson();
-      for (const char* free : {"threads", "checkpointEvery"})  // neither changes a result
-        a.erase(free), b.erase(free);
-      for (auto it = a.begin(); it != a.end(); ++it)
-        if (b[it.key()] != it.value())
-          throw TrainingError(options.configPath + ": field '" + it.key() +
-                              "' = " + b[it.key()].dump() + " differs from the checkpoint's " +
-                              it.value().dump() + " (" + checkpointUsed + ")");
+      requireCheckpointConfig(saved.toJson(), config.toJson(), {"threads", "checkpointEvery"},
+                              options.configPath, checkpointUsed);
     }
   }
   learning::set_num_threads(config.threads);
@@ -371,14 +365,12 @@ class PerceiveRun {
   // The finished seeds' numbers from the checkpoint, the log cut back to what it covers.
   void resume() {
     const json& saved = checkpoint_.at("data");
-    const auto differs = [&](const json& a, const json& b) {
-      return a.at("fingerprint").get<std::uint64_t>() != b.at("fingerprint").get<std::uint64_t>();
+    const auto fingerprints = [](const json& identity) {
+      std::vector<std::uint64_t> f = {identity.at("train").at("fingerprint").get<std::uint64_t>()};
+      for (const json& t : identity.at("tests")) f.push_back(t.at("fingerprint"));
+      return f;
     };
-    bool same = saved.at("tests").size() == data_.at("tests").size() &&
-                !differs(saved.at("train"), data_.at("train"));
-    for (size_t t = 0; same && t < data_.at("tests").size(); ++t)
-      same = !differs(saved.at("tests")[t], data_.at("tests")[t]);
-    if (!same)
+    if (fingerprints(saved) != fingerprints(data_))
       throw TrainingError("perceive: --train and --test are not the data sets " + checkpointUsed_ +
                           " was made from (" + saved.at("train").at("path").get<std::string>() +
                           " and its " + std::to_string(saved.at("tests").size()) + " tests)");
@@ -396,7 +388,7 @@ class PerceiveRun {
     }
     summary_["agents"] = completed.at("summaryAgents");
     predictions_["agents"] = completed.at("predictionsAgents");
-    evalSeconds_ = checkpoint_.value("evaluationSeconds", 0.0);
+    evalSeconds_ = checkpoint_.at("evaluationSeconds").get<double>();
     firstSeed_ = checkpoint_.at("seedIndex").get<int>();
     const int step = checkpoint_.at("step").get<int>();  // 0 at a seed's start (no agents)
     stepsBefore_ = (long long)firstSeed_ * config_.steps + step;

@@ -92,14 +92,10 @@ PretrainConfig resolveConfig(const PretrainOptions& options, const RunFolder& ru
   checkpoint = run.readCheckpoint(progress, checkpointUsed);
   const PretrainConfig saved = parsePretrainConfig(checkpoint.at("config"), checkpointUsed);
   if (options.configPath.empty()) return saved;
-  json a = saved.toJson(), b = config.toJson();
-  a.erase("threads"), b.erase("threads");
-  if (saved.lrSchedule == "constant") a.erase("steps"), b.erase("steps");
-  for (auto it = a.begin(); it != a.end(); ++it)
-    if (b[it.key()] != it.value())
-      throw TrainingError(options.configPath + ": field '" + it.key() +
-                          "' = " + b[it.key()].dump() + " differs from the checkpoint's " +
-                          it.value().dump() + " (" + checkpointUsed + ")");
+  std::vector<std::string> free = {"threads"};
+  if (saved.lrSchedule == "constant") free.push_back("steps");
+  requireCheckpointConfig(saved.toJson(), config.toJson(), free, options.configPath,
+                          checkpointUsed);
   return config;
 }
 

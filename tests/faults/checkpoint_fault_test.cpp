@@ -34,6 +34,22 @@ void applyDamage(const std::string& path, const Damage& damage) {
     damageFile(path, damage);
 }
 
+// A copy of the stopped run `part` as `out` with its newest checkpoint damaged; returns the
+// damaged checkpoint's path.
+std::string damagedCopy(const std::string& part, const std::string& out, const Damage& damage) {
+  copyTree(part, out);
+  const std::string checkpoint = out + "/checkpoint.json";
+  applyDamage(checkpoint, damage);
+  return checkpoint;
+}
+
+// Whether a resume's messages name the damaged checkpoint of `out` and the previous one it fell
+// back on.
+bool toldFallBack(const std::string& messages, const std::string& out) {
+  return contains(messages, out + "/checkpoint.json") &&
+         contains(messages, "using the previous checkpoint " + out + "/checkpoint.prev.json");
+}
+
 // ---- rl ----
 
 class RlCheckpointFaults : public ::testing::Test {
@@ -171,17 +187,13 @@ TEST_F(PretrainCheckpointFaults, DamagedNewestCheckpointFallsBackAndEndsAsTheUnd
   for (const Damage& damage : checkpointDamages()) {
     SCOPED_TRACE(damage.name);
     const std::string out = dir_->file("damaged-" + std::to_string(runs));
-    copyTree(dir_->file("part"), out);
-    const std::string checkpoint = out + "/checkpoint.json";
-    applyDamage(checkpoint, damage);
+    const std::string checkpoint = damagedCopy(dir_->file("part"), out, damage);
     ++runs;
     std::ostringstream log;
     PretrainOptions resume = pretrainOptions(dir_->file("train.h5"), out, "", log);
     resume.resume = true;
     const std::string error = errorOf([&] { runPretrain(resume); });
-    const bool told =
-        contains(log.str(), checkpoint) &&
-        contains(log.str(), "using the previous checkpoint " + out + "/checkpoint.prev.json");
+    const bool told = toldFallBack(log.str(), out);
     const bool same = error == "(no error)" && readText(out + "/loss.jsonl") == referenceLoss &&
                       readText(out + "/encoder.json") == referenceWeights;
     EXPECT_EQ(error, "(no error)");
@@ -298,17 +310,13 @@ TEST_F(PerceiveCheckpointFaults, DamagedNewestCheckpointFallsBackAndEndsAsTheUnd
   for (const Damage& damage : checkpointDamages()) {
     SCOPED_TRACE(damage.name);
     const std::string out = dir_->file("damaged-" + std::to_string(runs));
-    copyTree(dir_->file("part"), out);
-    const std::string checkpoint = out + "/checkpoint.json";
-    applyDamage(checkpoint, damage);
+    const std::string checkpoint = damagedCopy(dir_->file("part"), out, damage);
     ++runs;
     std::ostringstream log;
     PerceiveOptions resume = options(out, log);
     resume.resume = true;
     const std::string error = errorOf([&] { runPerceive(resume); });
-    const bool told =
-        contains(log.str(), checkpoint) &&
-        contains(log.str(), "using the previous checkpoint " + out + "/checkpoint.prev.json");
+    const bool told = toldFallBack(log.str(), out);
     bool same = error == "(no error)";
     for (const std::string& f : files)
       same = same && readText(out + "/" + f) == readText(dir_->file("straight/" + f));

@@ -28,6 +28,10 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.pack_run_folder
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/pack_run_folder_test.sh)
   set_tests_properties(tools.pack_run_folder PROPERTIES LABELS driver)
+  # tools/campaign.sh finish (an rl campaign stopped at its episodes' ends) on stand-in drivers.
+  add_test(NAME tools.campaign_finish
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/campaign_finish_test.sh)
+  set_tests_properties(tools.campaign_finish PROPERTIES LABELS driver)
   # tools/compare_cases.py and tools/rl_table.py on a fabricated samples.h5 / summary.json.
   add_test(NAME tools.compare_cases
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/compare_cases_test.py)

@@ -9,6 +9,9 @@
 #   tools/campaign.sh status [NAME] each case's simulated time and the log's last line
 #   tools/campaign.sh stop   NAME   stop the solvers and the driver (SIGTERM); the next start
 #                                   goes on from each case's last written time
+#   tools/campaign.sh finish NAME   an rl campaign: stop each driver right after its next episode
+#                                   ends (its checkpoint), so no episode is lost; waits for them
+#                                   (at most one episode, ~10 min on paperSmall); then pack
 #   tools/campaign.sh drain  NAME   a study: start no new job, let the running ones finish, then
 #                                   end (`stop` loses each job's steps since its checkpoint, and
 #                                   all of a perceive job from binaries before perceive had them)
@@ -42,7 +45,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
-action=${1:?usage: campaign.sh start|status|drain|stop|pack NAME}
+action=${1:?usage: campaign.sh start|status|finish|drain|stop|pack NAME}
 name=${2:-datasets-paper}
 runs="$root/runs/$name"
 bin="$runs/bin"                 # the frozen driver and plugin this campaign runs with
@@ -214,6 +217,47 @@ case "$action" in
     [ -f "$runs/study/study.json" ] && /usr/bin/python3 tools/perception_study.py status "$runs/study" | sed 's/^/  /'
     [ -f "$runs/log" ] && tail -n 2 "$runs/log" | sed 's/^/  log: /'
     ;;
+  finish)
+    # `stop` loses each rl driver's episode in progress (up to ~10 min of solver time on
+    # paperSmall). A driver writes its checkpoint, then its line "rl [ARM seed S]: episode N/...":
+    # so each driver (and its solver) is stopped as soon as its count of such lines grows.
+    [ "${name#rl-}" != "$name" ] ||
+      { echo "campaign: finish is for the rl campaigns; $name stops at restart points with stop (a study: drain)" >&2; exit 2; }
+    pid=$(cat "$runs/pid" 2>/dev/null || true)
+    { [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; } || { echo "campaign: $name is not running"; exit 0; }
+    drivers=$(pgrep -P "$pid" -f "$bin/driver rl" || true)
+    if [ -n "$drivers" ]; then
+      # The shell first, so that it starts no further arm (`A && B`, `A & B & wait; C`).
+      kill -TERM "$pid" 2>/dev/null || true
+    else drivers=$pid; fi  # the shell ran one driver in its place
+    # (a zombie counts as ended: the killed shell's children may go to a pid 1 that never reaps)
+    alive() { local state; state=$(ps -o stat= -p "$1" 2>/dev/null) && [ "${state:0:1}" != Z ]; }
+    episodes_of() { grep -c "^rl \[$1 seed" "$runs/log" || true; }
+    declare -A arm before
+    for d in $drivers; do
+      arm[$d]=$(tr '\0' '\n' < "/proc/$d/cmdline" | sed -n '/^--encoder$/{n;p;q}')
+      before[$d]=$(episodes_of "${arm[$d]}")
+      echo "campaign: $name: ${arm[$d]} (driver $d) stops after its next episode"
+    done
+    left=$drivers
+    while [ -n "$left" ]; do
+      waiting=""
+      for d in $left; do
+        if ! alive "$d"; then
+          echo "campaign: ${arm[$d]} (driver $d) ended by itself: $(tail -n 1 "$runs/log")"
+        elif [ "$(episodes_of "${arm[$d]}")" -gt "${before[$d]}" ]; then
+          pkill -TERM -P "$d" 2>/dev/null || true   # its solver first, as stop does
+          kill -TERM "$d" 2>/dev/null || true
+          echo "campaign: ${arm[$d]} stopped right after $(grep "^rl \[${arm[$d]} seed" "$runs/log" | tail -n 1 | cut -d" " -f2-6)"
+        else waiting="$waiting $d"; fi
+      done
+      left=$waiting
+      [ -z "$left" ] || sleep "${CAMPAIGN_POLL_S:-5}"
+    done
+    for d in $drivers; do while alive "$d"; do sleep 0.2; done; done
+    echo "$(date -u +%FT%TZ) finish" >> "$runs/history.log"
+    echo "campaign: $name finished its episodes in progress (pack it now)"
+    ;;
   drain)
     [ -f "$runs/study/study.json" ] || { echo "campaign: $name is not a study (use stop)" >&2; exit 1; }
     touch "$runs/study/drain"
@@ -264,5 +308,5 @@ case "$action" in
       tools/pack_partial_case.sh "$c" "$partial/$(basename "$c").tar.xz"
     done
     ;;
-  *) echo "usage: campaign.sh start|status|drain|stop|pack NAME" >&2; exit 2 ;;
+  *) echo "usage: campaign.sh start|status|finish|drain|stop|pack NAME" >&2; exit 2 ;;
 esac

@@ -47,14 +47,14 @@ for _ in $(seq 100); do
 done
 [ "$(episodes pretrained)" -ge 1 ] && [ "$(episodes baseline)" -ge 1 ] || fail "the stand-ins logged no episode"
 sleep 2.5  # both are ~2.5 s into their next episode: stopping them now would lose it
-before_pretrained=$(episodes pretrained) before_baseline=$(episodes baseline)
+declare -A before=([pretrained]="$(episodes pretrained)" [baseline]="$(episodes baseline)")
 CAMPAIGN_POLL_S=0.2 timeout 60 "$tmp/tools/campaign.sh" finish rl-paperSmall > "$tmp/finish.out" ||
   fail "finish failed"
 
 pgrep -f "$bin/driver" > /dev/null && fail "a driver still runs after finish"
 for arm in pretrained baseline; do
-  n=$(episodes "$arm") before="before_$arm"
-  [ "$n" -eq $((${!before} + 1)) ] || fail "$arm: $n episodes logged, ${!before} when finish began"
+  n=$(episodes "$arm")
+  [ "$n" -eq $((before[$arm] + 1)) ] || fail "$arm: $n episodes logged, ${before[$arm]} when finish began"
   grep -q "$arm stopped right after \[$arm seed 0\]: episode $n/100" "$tmp/finish.out" ||
     fail "finish did not report $arm's last episode ($n)"
   # Stopped early in the episode after its last logged one: at the boundary, not mid-episode.

@@ -246,8 +246,11 @@ case "$action" in
         if ! alive "$d"; then
           echo "campaign: ${arm[$d]} (driver $d) ended by itself: $(tail -n 1 "$runs/log")"
         elif [ "$(episodes_of "${arm[$d]}")" -gt "${before[$d]}" ]; then
-          pkill -TERM -P "$d" 2>/dev/null || true   # its solver first, as stop does
+          # The driver first, then its solver: a solver killed under a live driver is logged in
+          # events.jsonl as a failed move of the next episode.
+          solvers=$(pgrep -P "$d" || true)
           kill -TERM "$d" 2>/dev/null || true
+          for s in $solvers; do kill -TERM "$s" 2>/dev/null || true; done
           echo "campaign: ${arm[$d]} stopped right after $(grep "^rl \[${arm[$d]} seed" "$runs/log" | tail -n 1 | cut -d" " -f2-6)"
         else waiting="$waiting $d"; fi
       done

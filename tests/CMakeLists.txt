@@ -28,6 +28,10 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.pack_run_folder
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/pack_run_folder_test.sh)
   set_tests_properties(tools.pack_run_folder PROPERTIES LABELS driver)
+  # tools/rl_progress.py (an rl campaign's episodes and hours left) on fabricated logs.
+  add_test(NAME tools.rl_progress
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_progress_test.py)
+  set_tests_properties(tools.rl_progress PROPERTIES LABELS driver)
   # tools/campaign.sh finish (an rl campaign stopped at its episodes' ends) on stand-in drivers.
   add_test(NAME tools.campaign_finish
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/campaign_finish_test.sh)

@@ -6,7 +6,9 @@
 #
 #   tools/campaign.sh start  NAME   resume NAME in the background (unpacks data/partial/NAME/ first
 #                                   when runs/NAME is absent; freezes the binaries once)
-#   tools/campaign.sh status [NAME] each case's simulated time and the log's last line
+#   tools/campaign.sh status [NAME] each case's simulated time and the log's last line; an rl
+#                                   campaign's arms: runs done, episodes and hours left
+#                                   (tools/rl_progress.py)
 #   tools/campaign.sh stop   NAME   stop the solvers and the driver (SIGTERM); the next start
 #                                   goes on from each case's last written time
 #   tools/campaign.sh finish NAME   an rl campaign: stop each driver right after its next episode
@@ -215,6 +217,12 @@ case "$action" in
       echo "  $(basename "$c"): written t = $(latest_time "$c") of $(end_time "$c")"
     done
     [ -f "$runs/study/study.json" ] && /usr/bin/python3 tools/perception_study.py status "$runs/study" | sed 's/^/  /'
+    if [ "${name#rl-}" != "$name" ] && [ -d "$runs/out" ]; then
+      # Every arm the campaign makes (its command with all arms), as ENCODER:RUNS.
+      plan=$(ARMS=all command_of "$name" 2>/dev/null | grep -o -- '--encoder [a-z]*\( --repeats [0-9]*\)\?' |
+             awk '{ print $2 ":" ($4 == "" ? 1 : $4) }' | sort -u)
+      [ -z "$plan" ] || /usr/bin/python3 tools/rl_progress.py "$runs/out" --plan $plan | sed 's/^/  /'
+    fi
     [ -f "$runs/log" ] && tail -n 2 "$runs/log" | sed 's/^/  log: /'
     ;;
   finish)

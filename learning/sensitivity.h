@@ -1,4 +1,5 @@
-// Gradients of the dynamic feature h_t with respect to the raw input pressures (docs/paper.md section 7).
+// Gradients of the dynamic feature h_t with respect to the raw input pressures (docs/paper.md
+// section 7).
 #pragma once
 
 #include <vector>

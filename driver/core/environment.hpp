@@ -28,7 +28,6 @@ class SolverDiverged : public SolverError {
   using SolverError::SolverError;
 };
 
-
 // One agent action in physical terms: move to yTarget, taking `duration` time units, along the
 // half-cosine profile. duration is rounded up to a whole number of sample intervals.
 struct AgentMove {

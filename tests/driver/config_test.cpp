@@ -1,10 +1,10 @@
-#include "driver/fluid/case_config.hpp"
-
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <fstream>
 #include <set>
+
+#include "driver/fluid/case_config.hpp"
 
 namespace perceptfoam {
 namespace {

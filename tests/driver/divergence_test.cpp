@@ -59,8 +59,9 @@ TEST(FloatingPointException, TheTrapsTraceCountsTheBannerDoesNot) {
       "Create time\nStarting time loop\nTime = 2.02\n";
   write(banner);
   EXPECT_FALSE(floatingPointExceptionIn(log));
-  write(banner + "#0  Foam::error::printStack(Foam::Ostream&) at ??:?\n"
-                 "#1  Foam::sigFpe::sigHandler(int) at ??:?\n#2  ? in /lib/libc.so.6\n");
+  write(banner +
+        "#0  Foam::error::printStack(Foam::Ostream&) at ??:?\n"
+        "#1  Foam::sigFpe::sigHandler(int) at ??:?\n#2  ? in /lib/libc.so.6\n");
   EXPECT_TRUE(floatingPointExceptionIn(log));
   write(banner + "Floating point exception (core dumped)\n");
   EXPECT_TRUE(floatingPointExceptionIn(log));

@@ -7,8 +7,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include "driver/fluid/case_config.hpp"
 #include "driver/core/file_util.hpp"
+#include "driver/fluid/case_config.hpp"
 
 namespace perceptfoam {
 namespace {
@@ -80,9 +80,11 @@ TEST(ExecutorConfig, BadValuesNameTheSourceFieldAndRange) {
     }
     return std::string("accepted");
   };
-  EXPECT_NE(message({{"kind", "pbs"}}).find("exec.json: field 'kind' = \"pbs\" is not allowed (one of: local, slurm)"),
+  EXPECT_NE(message({{"kind", "pbs"}})
+                .find("exec.json: field 'kind' = \"pbs\" is not allowed (one of: local, slurm)"),
             std::string::npos);
-  EXPECT_NE(message({{"coresPerJob", 0}}).find("exec.json: field 'coresPerJob' = 0 is out of range [1, 1024]"),
+  EXPECT_NE(message({{"coresPerJob", 0}})
+                .find("exec.json: field 'coresPerJob' = 0 is out of range [1, 1024]"),
             std::string::npos);
   EXPECT_NE(message({{"pollInterval", -1}}).find("[0.05, 600]"), std::string::npos);
   EXPECT_NE(message({{"partiton", "x"}}).find("unknown field 'partiton'"), std::string::npos);

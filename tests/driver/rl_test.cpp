@@ -1,5 +1,6 @@
-// `driver rl` without a solver: the action mapping of docs/paper.md section 6, config errors, PPO learning
-// on the synthetic drag landscape, and checkpoint + resume giving the uninterrupted learning curve.
+// `driver rl` without a solver: the action mapping of docs/paper.md section 6, config errors, PPO
+// learning on the synthetic drag landscape, and checkpoint + resume giving the uninterrupted
+// learning curve.
 #include "driver/stages/rl.hpp"
 
 #include <gtest/gtest.h>
@@ -10,9 +11,9 @@
 #include <optional>
 #include <sstream>
 
-#include "driver/fluid/case_config.hpp"
 #include "driver/core/manifest.hpp"
 #include "driver/core/process.hpp"
+#include "driver/fluid/case_config.hpp"
 #include "driver/fluid/synthetic_environment.hpp"
 #include "driver/stages/training_data.hpp"
 #include "learning/ppo.h"

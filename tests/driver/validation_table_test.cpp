@@ -6,10 +6,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "driver/fluid/case_writer.hpp"
 #include "driver/core/command_file.hpp"
 #include "driver/core/manifest.hpp"
 #include "driver/core/numbers.hpp"
+#include "driver/fluid/case_writer.hpp"
 #include "driver/fluid/trajectory.hpp"
 #include "driver/stages/validation.hpp"
 #include "test_util.hpp"

@@ -1,11 +1,11 @@
 // PPO's pieces against hand-computed values (GAE, the clipped surrogate), the clipped-normal
 // action distribution against its definition and finite differences, the std schedule, and an
 // agent that learns a one-step task, with a checkpoint that resumes bit-identically.
+#include "learning/ppo.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
-
-#include "learning/ppo.h"
 
 namespace learning {
 namespace {

@@ -146,6 +146,9 @@ freeze_binaries() {
   git rev-parse HEAD > "$bin/REVISION"
   echo "campaign: froze the binaries of $(cat "$bin/REVISION") (PERCEPTFOAM_LEARNING_MARCH=${march:-unset}) into $bin"
 }
+# A process that runs (a zombie does not: here pid 1 may be slow to reap a killed campaign's shell).
+alive() { local state; state=$(ps -o stat= -p "$1" 2>/dev/null) && [ "${state:0:1}" != Z ]; }
+campaign_runs() { [ -f "$runs/pid" ] && alive "$(cat "$runs/pid")"; }
 cases_of() { find "$runs" -mindepth 2 -maxdepth 3 -name perceptfoam.json -printf '%h\n' 2>/dev/null | sort; }
 latest_time() { (cd "$1" && ls -d [0-9]* 2>/dev/null | grep -E '^[0-9.e+-]+$' | while read -r t; do [ -f "$t/U" ] && echo "$t"; done | sort -g | tail -n 1); }
 end_time() { /usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['config']['endTime'])" "$1/perceptfoam.json"; }
@@ -160,7 +163,7 @@ case "$action" in
       echo "campaign: unpacked perception-paper's study (its encoders) from its pack"
     fi
     cmd=$(command_of "$name")
-    if [ -f "$runs/pid" ] && kill -0 "$(cat "$runs/pid")" 2>/dev/null; then
+    if campaign_runs; then
       echo "campaign: $name runs already (pid $(cat "$runs/pid"))"; exit 0
     fi
     mkdir -p "$runs"
@@ -211,7 +214,7 @@ case "$action" in
     ;;
   status)
     running="stopped"
-    [ -f "$runs/pid" ] && kill -0 "$(cat "$runs/pid")" 2>/dev/null && running="running (pid $(cat "$runs/pid"))"
+    campaign_runs && running="running (pid $(cat "$runs/pid"))"
     echo "campaign $name: $running, binaries $(cat "$bin/REVISION" 2>/dev/null || echo none)"
     for c in $(cases_of); do
       echo "  $(basename "$c"): written t = $(latest_time "$c") of $(end_time "$c")"
@@ -231,15 +234,13 @@ case "$action" in
     # so each driver (and its solver) is stopped as soon as its count of such lines grows.
     [ "${name#rl-}" != "$name" ] ||
       { echo "campaign: finish is for the rl campaigns; $name stops at restart points with stop (a study: drain)" >&2; exit 2; }
-    pid=$(cat "$runs/pid" 2>/dev/null || true)
-    { [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; } || { echo "campaign: $name is not running"; exit 0; }
+    campaign_runs || { echo "campaign: $name is not running"; exit 0; }
+    pid=$(cat "$runs/pid")
     drivers=$(pgrep -P "$pid" -f "$bin/driver rl" || true)
     if [ -n "$drivers" ]; then
       # The shell first, so that it starts no further arm (`A && B`, `A & B & wait; C`).
       kill -TERM "$pid" 2>/dev/null || true
     else drivers=$pid; fi  # the shell ran one driver in its place
-    # (a zombie counts as ended: the killed shell's children may go to a pid 1 that never reaps)
-    alive() { local state; state=$(ps -o stat= -p "$1" 2>/dev/null) && [ "${state:0:1}" != Z ]; }
     episodes_of() { grep -c "^rl \[$1 seed" "$runs/log" || true; }
     declare -A arm before
     for d in $drivers; do
@@ -287,7 +288,7 @@ case "$action" in
     echo "campaign: $name stopped"
     ;;
   pack)
-    if [ -f "$runs/pid" ] && kill -0 "$(cat "$runs/pid")" 2>/dev/null; then
+    if campaign_runs; then
       echo "campaign: stop $name first (its latest time folder may be half written)" >&2; exit 1
     fi
     mkdir -p "$partial"

@@ -67,9 +67,11 @@ sleep 1
 grep -q "^rl \[random seed\|^rl \[stationary seed" "$log" && fail "the references started after finish"
 pgrep -f "$bin/driver" > /dev/null && fail "the shell started another arm after finish"
 grep -q " finish$" "$runs/history.log" || fail "history.log has no finish line"
+status_line=$("$tmp/tools/campaign.sh" status rl-paperSmall | sed -n 1p)
+[[ $status_line == *": stopped,"* ]] || fail "status says '$status_line' after finish (pack would refuse)"
 
 # Not running: nothing to do. Not an rl campaign: refused.
-"$tmp/tools/campaign.sh" finish rl-paperSmall | grep -q "is not running" || fail "finish of a stopped campaign"
+[[ $("$tmp/tools/campaign.sh" finish rl-paperSmall) == *"is not running"* ]] || fail "finish of a stopped campaign"
 status=0
 "$tmp/tools/campaign.sh" finish datasets-paper 2> "$tmp/err" || status=$?
 [ "$status" -eq 2 ] && grep -q "finish is for the rl campaigns" "$tmp/err" || fail "finish of a non-rl campaign: status $status"

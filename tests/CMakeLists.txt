@@ -32,6 +32,13 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.rl_progress
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_progress_test.py)
   set_tests_properties(tools.rl_progress PROPERTIES LABELS driver)
+  # tools/rl_queue.py (an rl campaign's runs, one process a run, on a fixed number of cores) with
+  # the real driver on the synthetic environment: the same runs as one process per encoder.
+  add_test(NAME tools.rl_queue
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_queue_test.py
+                   $<TARGET_FILE:driver>
+                   ${PROJECT_SOURCE_DIR}/data/pretrained/paper-selected/encoder.json)
+  set_tests_properties(tools.rl_queue PROPERTIES LABELS driver)
   # tools/campaign.sh finish (an rl campaign stopped at its episodes' ends) on stand-in drivers.
   add_test(NAME tools.campaign_finish
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/campaign_finish_test.sh)

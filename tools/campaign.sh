@@ -33,13 +33,14 @@
 #                    not the same bits (65b3546 was built for AVX-512, HEAD for x86-64-v3)
 #   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the encoder the
 #                    perception study selects, data/pretrained/paper-selected) and baseline,
-#                    5 seeds each, one process per core; then the random (3 seeds) and
-#                    stationary references over the same developed flow.
-#                    ARMS=references runs only the references (one core), ARMS=learners only the
-#                    learners; `pack` keeps runs/rl-paperSmall/out (tools/pack_run_folder.sh)
+#                    5 seeds each, and the random (3 seeds) and stationary references over the
+#                    same developed flow: 14 runs on WORKERS cores (default 2), each core taking
+#                    the next run as it frees (tools/rl_queue.py: begun runs first, then the
+#                    longest). ARMS=learners or ARMS=references queues only those;
+#                    `pack` keeps runs/rl-paperSmall/out (tools/pack_run_folder.sh)
 #   rl-lift-paperSmall  issue 26's RL task: lift-fluctuation reduction (tools/plans/rl-lift-
 #                    fluctuation.json: 50 episodes x 10 actions), pretrained (the selected encoder)
-#                    and baseline, 3 seeds each, one process per core, from rl-paperSmall's developed
+#                    and baseline, 3 seeds each, queued on WORKERS cores, from rl-paperSmall's developed
 #                    flow and frozen binaries; its references are rl-paperSmall's, re-scored
 #                    (tools/rl_campaign.py --metric lift_std --references runs/rl-paperSmall/out)
 #   rl-medium-calibration  the stationary and random references on the medium mesh, ~200 units
@@ -73,6 +74,21 @@ borrow_binaries() {
   echo "campaign: took $1's frozen binaries ($(cat "$bin/REVISION"))"
 }
 
+# The runs of an rl campaign, as ENCODER:RUNS (seeds 0 .. RUNS-1); ARMS picks rl-paperSmall's.
+rl_plan() {
+  case "$1" in
+    rl-paperSmall)
+      case "${ARMS:-all}" in
+        all) echo "pretrained:5 baseline:5 random:3 stationary:1" ;;
+        learners) echo "pretrained:5 baseline:5" ;;
+        references) echo "random:3 stationary:1" ;;
+        *) echo "campaign: ARMS=${ARMS} (allowed: all, learners, references)" >&2; exit 2 ;;
+      esac ;;
+    rl-lift-paperSmall) echo "pretrained:3 baseline:3" ;;
+    rl-medium-calibration) echo "stationary:1 random:1" ;;
+  esac
+}
+
 command_of() {
   local weights rl
   case "$1" in
@@ -99,23 +115,17 @@ command_of() {
       local tool="/usr/bin/python3 $root/tools/perception_study.py"
       echo "$tool plan $runs/study --plan $root/tools/plans/tasks-paper.json && $tool run $runs/study --driver $bin/driver --jobs 2" ;;
     rl-paperSmall)
-      # The learners take the selected encoder; the references started with the reduced
-      # horizon-10 file (only its input standardisation reaches them) and keep it.
-      weights=${WEIGHTS:-$root/data/pretrained/reduced-h10/encoder.json}
-      [ "${ARMS:-all}" = references ] || weights=$(selected_weights) || exit 1
-      rl="$bin/driver rl --preset paperSmall --out $runs/out --weights $weights --resume --no-plot"
-      case "${ARMS:-all}" in
-        # The references need no encoder: one core, one after the other, while the other works.
-        references) echo "$rl --encoder random --repeats 3 && $rl --encoder stationary --repeats 1" ;;
-        # Both learners side by side (one solver each).
-        learners) echo "$rl --encoder pretrained --repeats 5 & $rl --encoder baseline --repeats 5 & wait" ;;
-        all) echo "$rl --encoder pretrained --repeats 5 & $rl --encoder baseline --repeats 5 & wait; $rl --encoder random --repeats 3 & $rl --encoder stationary --repeats 1 & wait" ;;
-        *) echo "campaign: ARMS=${ARMS} (allowed: all, learners, references)" >&2; exit 2 ;;
-      esac ;;
+      # Every run of the arms ARMS names, on both cores, each core taking the run with most
+      # simulated time left as it frees (tools/rl_queue.py). The learners take the selected
+      # encoder; the references started with the reduced horizon-10 file (only its input
+      # standardisation reaches them) and keep it.
+      local selected="" reduced="$root/data/pretrained/reduced-h10/encoder.json" plan
+      plan=$(rl_plan "$1") || exit 2
+      [ "${ARMS:-all}" = references ] || selected=$(selected_weights) || exit 1
+      echo "/usr/bin/python3 $root/tools/rl_queue.py --driver $bin/driver --out $runs/out --workers ${WORKERS:-2} --episodes 100 --plan $plan --weights pretrained=$selected baseline=$selected random=$reduced stationary=$reduced -- --preset paperSmall --no-plot" ;;
     rl-lift-paperSmall)
       weights=$(selected_weights) || exit 1
-      rl="$bin/driver rl --preset paperSmall --config $root/tools/plans/rl-lift-fluctuation.json --out $runs/out --weights $weights --resume --no-plot"
-      echo "$rl --encoder pretrained --repeats 3 & $rl --encoder baseline --repeats 3 & wait" ;;
+      echo "/usr/bin/python3 $root/tools/rl_queue.py --driver $bin/driver --out $runs/out --workers ${WORKERS:-2} --episodes 50 --plan $(rl_plan "$1") --weights pretrained=$weights baseline=$weights -- --preset paperSmall --config $root/tools/plans/rl-lift-fluctuation.json --no-plot" ;;
     rl-medium-calibration)
       # Issue 22 item 7: the small mesh's level against the medium one, the references only,
       # ~200 units each after a 150-unit developed flow (~550 units at ~25 s/unit: ~4 core-hours).
@@ -221,17 +231,16 @@ case "$action" in
     done
     [ -f "$runs/study/study.json" ] && /usr/bin/python3 tools/perception_study.py status "$runs/study" | sed 's/^/  /'
     if [ "${name#rl-}" != "$name" ] && [ -d "$runs/out" ]; then
-      # Every arm the campaign makes (its command with all arms), as ENCODER:RUNS.
-      plan=$(ARMS=all command_of "$name" 2>/dev/null | grep -o -- '--encoder [a-z]*\( --repeats [0-9]*\)\?' |
-             awk '{ print $2 ":" ($4 == "" ? 1 : $4) }' | sort -u)
-      [ -z "$plan" ] || /usr/bin/python3 tools/rl_progress.py "$runs/out" --plan $plan | sed 's/^/  /'
+      # shellcheck disable=SC2046 # the plan: one word an arm
+      /usr/bin/python3 tools/rl_progress.py "$runs/out" --plan $(ARMS=all rl_plan "$name") | sed 's/^/  /'
     fi
     [ -f "$runs/log" ] && tail -n 2 "$runs/log" | sed 's/^/  log: /'
     ;;
   finish)
     # `stop` loses each rl driver's episode in progress (up to ~10 min of solver time on
     # paperSmall). A driver writes its checkpoint, then its line "rl [ARM seed S]: episode N/...":
-    # so each driver (and its solver) is stopped as soon as its count of such lines grows.
+    # so each driver (and its solver) is stopped as soon as its count of such lines grows (its
+    # own: those of the seeds its --seed and --repeats name).
     [ "${name#rl-}" != "$name" ] ||
       { echo "campaign: finish is for the rl campaigns; $name stops at restart points with stop (a study: drain)" >&2; exit 2; }
     campaign_runs || { echo "campaign: $name is not running"; exit 0; }
@@ -241,11 +250,16 @@ case "$action" in
       # The shell first, so that it starts no further arm (`A && B`, `A & B & wait; C`).
       kill -TERM "$pid" 2>/dev/null || true
     else drivers=$pid; fi  # the shell ran one driver in its place
-    episodes_of() { grep -c "^rl \[$1 seed" "$runs/log" || true; }
-    declare -A arm before
+    episodes_of() { grep -c "${lines[$1]}" "$runs/log" || true; }
+    declare -A arm lines before
     for d in $drivers; do
-      arm[$d]=$(tr '\0' '\n' < "/proc/$d/cmdline" | sed -n '/^--encoder$/{n;p;q}')
-      before[$d]=$(episodes_of "${arm[$d]}")
+      args=$(tr '\0' '\n' < "/proc/$d/cmdline")
+      option() { sed -n "/^--$1\$/{n;p;q}" <<< "$args"; }
+      first=$(option seed) repeats=$(option repeats)
+      first=${first:-0} repeats=${repeats:-1}
+      arm[$d]="$(option encoder) seed $first$( [ "$repeats" -eq 1 ] || echo "-$((first + repeats - 1))")"
+      lines[$d]="^rl \[$(option encoder) seed \($(seq -s '\|' "$first" $((first + repeats - 1)))\)\]"
+      before[$d]=$(episodes_of "$d")
       echo "campaign: $name: ${arm[$d]} (driver $d) stops after its next episode"
     done
     left=$drivers
@@ -254,13 +268,13 @@ case "$action" in
       for d in $left; do
         if ! alive "$d"; then
           echo "campaign: ${arm[$d]} (driver $d) ended by itself: $(tail -n 1 "$runs/log")"
-        elif [ "$(episodes_of "${arm[$d]}")" -gt "${before[$d]}" ]; then
+        elif [ "$(episodes_of "$d")" -gt "${before[$d]}" ]; then
           # The driver first, then its solver: a solver killed under a live driver is logged in
           # events.jsonl as a failed move of the next episode.
           solvers=$(pgrep -P "$d" || true)
           kill -TERM "$d" 2>/dev/null || true
           for s in $solvers; do kill -TERM "$s" 2>/dev/null || true; done
-          echo "campaign: ${arm[$d]} stopped right after $(grep "^rl \[${arm[$d]} seed" "$runs/log" | tail -n 1 | cut -d" " -f2-6)"
+          echo "campaign: ${arm[$d]} stopped right after $(grep "${lines[$d]}" "$runs/log" | tail -n 1 | cut -d" " -f2-6)"
         else waiting="$waiting $d"; fi
       done
       left=$waiting
@@ -278,12 +292,15 @@ case "$action" in
   stop)
     [ -f "$runs/pid" ] || { echo "campaign: $name has no pid file"; exit 0; }
     pid=$(cat "$runs/pid")
-    # The solvers first (each case's last written time is its restart point), then the driver.
+    # The campaign's shell (or queue) first, so that it starts nothing in place of what stops;
+    # then its drivers; then their solvers (each run's checkpoint, or each case's last written
+    # time, is its restart point).
+    children=$(pgrep -P "$pid" || true)
+    kill -TERM "$pid" 2>/dev/null || true
+    for child in $children; do kill -TERM "$child" 2>/dev/null || true; done
     for solver in $(pgrep -f overPimpleDyMFoam || true); do
       case "$(readlink "/proc/$solver/cwd" 2>/dev/null)" in "$runs"/*) kill -TERM "$solver" || true ;; esac
     done
-    pkill -TERM -P "$pid" 2>/dev/null || true
-    kill -TERM "$pid" 2>/dev/null || true
     echo "$(date -u +%FT%TZ) stop" >> "$runs/history.log"
     echo "campaign: $name stopped"
     ;;

@@ -234,7 +234,8 @@ case "$action" in
       # shellcheck disable=SC2046 # the plan: one word an arm
       /usr/bin/python3 tools/rl_progress.py "$runs/out" --plan $(ARMS=all rl_plan "$name") | sed 's/^/  /'
     fi
-    [ -f "$runs/log" ] && tail -n 2 "$runs/log" | sed 's/^/  log: /'
+    # (not the means a driver prints over every run when it ends: a partial run's is not read)
+    [ -f "$runs/log" ] && grep -v "^rl: [a-z]*: mean Cd over the last" "$runs/log" | tail -n 2 | sed 's/^/  log: /'
     ;;
   finish)
     # `stop` loses each rl driver's episode in progress (up to ~10 min of solver time on

@@ -98,6 +98,9 @@ def main():
                         help="the --weights of each encoder's runs")
     parser.add_argument("--episodes", type=int, required=True,
                         help="episodes of a run (passed to every driver, so both agree)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="print each run's state and command, in the order they would be "
+                             "taken now, and start nothing")
     parser.add_argument("driver_args", nargs="*", help="after --: passed to every `driver rl`")
     args = parser.parse_args()
     if args.workers < 1:
@@ -171,6 +174,17 @@ def main():
                         f"{run.done()}: not taken again by this queue")
                 else:
                     say(f"core {number}: {run.name()} finished")
+
+    if args.dry_run:
+        while (run := pick()) not in (None, "wait"):
+            print(f"{run.name()}: episode {run.done()} of {run.episodes}: {' '.join(command(run))}")
+            running.add(run.name())
+        for run in runs:
+            if run.finished():
+                print(f"{run.name()}: finished")
+            elif run.name() not in running:
+                print(f"{run.name()}: waits for a run before it to finish")
+        return
 
     threads = [threading.Thread(target=worker, args=(k + 1,)) for k in range(args.workers)]
     for t in threads:

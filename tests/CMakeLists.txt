@@ -39,6 +39,11 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
                    $<TARGET_FILE:driver>
                    ${PROJECT_SOURCE_DIR}/data/pretrained/paper-selected/encoder.json)
   set_tests_properties(tools.rl_queue PROPERTIES LABELS driver)
+  # tools/campaign.sh analyse (an rl campaign's result, refused while a run is unfinished) on
+  # fabricated runs.
+  add_test(NAME tools.campaign_analyse
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/campaign_analyse_test.py)
+  set_tests_properties(tools.campaign_analyse PROPERTIES LABELS driver)
   # tools/campaign.sh finish (an rl campaign stopped at its episodes' ends) on stand-in drivers.
   add_test(NAME tools.campaign_finish
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/campaign_finish_test.sh)

@@ -19,6 +19,8 @@
 #                                   all of a perceive job from binaries before perceive had them)
 #   tools/campaign.sh pack   NAME   pack every unfinished case of a stopped NAME into
 #                                   data/partial/NAME/<case>.tar.xz
+#   tools/campaign.sh analyse NAME  an rl campaign's result into data/rl/..., refused until every
+#                                   run it makes is finished (a partial run's endpoint is not read)
 # Campaigns (NAME):
 #   datasets-paper   driver dataset --preset paper (train 5,000 units, tests 4 x 500), 2 jobs;
 #                    a finished set is copied to data/paper/ by hand (`pack` says which) and
@@ -48,7 +50,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
-action=${1:?usage: campaign.sh start|status|finish|drain|stop|pack NAME}
+action=${1:?usage: campaign.sh start|status|finish|drain|stop|pack|analyse NAME}
 name=${2:-datasets-paper}
 runs="$root/runs/$name"
 bin="$runs/bin"                 # the frozen driver and plugin this campaign runs with
@@ -338,5 +340,36 @@ case "$action" in
       tools/pack_partial_case.sh "$c" "$partial/$(basename "$c").tar.xz"
     done
     ;;
-  *) echo "usage: campaign.sh start|status|finish|drain|stop|pack NAME" >&2; exit 2 ;;
+  analyse)
+    # The endpoints, tests and figure (tools/rl_campaign.py, its protocol fixed before the runs:
+    # docs/rl.md) with the runs' logs they come from, once every run is finished.
+    case "$name" in
+      rl-paperSmall) dest="$root/data/rl/campaign" options=() references=() ;;
+      rl-lift-paperSmall)
+        # Its references are rl-paperSmall's runs, re-scored under the task's metric.
+        dest="$root/data/rl/lift" references=("$root/runs/rl-paperSmall/out" "random:3 stationary:1")
+        # Its endpoint: episodes 41-50, the last fifth of its 50 (docs/rl.md, fixed before the runs).
+        options=(--first 41 --last 50 --metric lift_std --references "${references[0]}") ;;
+      *) echo "campaign: analyse is for rl-paperSmall and rl-lift-paperSmall (a study: tools/perception_study.py analyse)" >&2; exit 2 ;;
+    esac
+    unfinished() {  # OUT PLAN: the arms of PLAN with a run not finished in OUT
+      # shellcheck disable=SC2086 # the plan: one word an arm
+      /usr/bin/python3 tools/rl_progress.py "$1" --plan $2 --json "$runs/progress.json" > /dev/null &&
+        /usr/bin/python3 -c 'import json, sys
+print(" ".join(a["encoder"] for a in json.load(open(sys.argv[1]))["arms"] if a["finished_runs"] < a["runs"]))' "$runs/progress.json"
+    }
+    [ -d "$runs/out" ] || { echo "campaign: $name has no runs ($runs/out)" >&2; exit 1; }
+    left=$(unfinished "$runs/out" "$(ARMS=all rl_plan "$name")")
+    [ ${#references[@]} -eq 0 ] || left="$left $(unfinished "${references[0]}" "${references[1]}")"
+    left=$(echo $left)
+    [ -z "$left" ] || { echo "campaign: $name is not finished (arms with runs left: $left; tools/campaign.sh status $name): its endpoints are read once every run is" >&2; exit 1; }
+    mkdir -p "$dest"
+    /usr/bin/python3 tools/rl_campaign.py "$runs/out" "${options[@]}" --json "$dest/summary.json" --figure "$dest/campaign.png"
+    for run in "$runs"/out/*-seed*/; do
+      mkdir -p "$dest/runs/$(basename "$run")"
+      cp "$run"/log.jsonl "$run"/trajectory.jsonl "$run"/manifest.json "$dest/runs/$(basename "$run")/"
+    done
+    echo "campaign: wrote $dest (summary.json, campaign.png, runs/: each run's logs and manifest); next: /usr/bin/python3 tools/make_results_doc.py, then commit $dest and docs/results.md"
+    ;;
+  *) echo "usage: campaign.sh start|status|finish|drain|stop|pack|analyse NAME" >&2; exit 2 ;;
 esac

@@ -1,0 +1,74 @@
+#!/usr/bin/python3
+"""`tools/campaign.sh analyse` on a fabricated rl-paperSmall campaign: refused while one run is an
+episode short (and nothing written), then, once every run is finished, the result in
+data/rl/campaign/ (summary.json with every run and the exact test, the figure, each run's logs)."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+here = os.path.dirname(os.path.abspath(__file__))
+repo = os.path.join(here, "..", "..")
+PLAN = {"pretrained": 5, "baseline": 5, "random": 3, "stationary": 1}
+CD = {"pretrained": 0.6, "baseline": 0.7, "random": 0.9, "stationary": 0.65}
+
+
+def check(condition, message):
+    if not condition:
+        print("FAILED:", message)
+        sys.exit(1)
+
+
+def make_run(out, encoder, seed, episodes):
+    """EPISODES episodes of 10 units, one action each, at a constant Cd: every pretrained run
+    below every baseline run (fully separated arms)."""
+    folder = os.path.join(out, f"{encoder}-seed{seed}")
+    os.makedirs(folder)
+    cd, t = CD[encoder] + 0.01 * seed, 150.0
+    with open(os.path.join(folder, "log.jsonl"), "w") as f:
+        for k in range(1, episodes + 1):
+            action = {"t_start": t, "t_end": t + 10, "reward_parts": {"drag": cd}}
+            f.write(json.dumps({"episode": k, "encoder": encoder, "seed": seed, "mean_cd": cd,
+                                "t_start": t, "t_end": t + 10, "wall_s": 80.0,
+                                "actions": [action]}) + "\n")
+            t += 10
+    with open(os.path.join(folder, "manifest.json"), "w") as f:
+        json.dump({"config": {"episodes": 100}}, f)
+    with open(os.path.join(folder, "trajectory.jsonl"), "w") as f:
+        f.write('{"t": 150}\n')
+
+
+with tempfile.TemporaryDirectory() as tmp:
+    os.makedirs(os.path.join(tmp, "tools"))
+    for tool in ("campaign.sh", "rl_progress.py", "rl_campaign.py"):
+        shutil.copy(os.path.join(repo, "tools", tool), os.path.join(tmp, "tools"))
+    out = os.path.join(tmp, "runs", "rl-paperSmall", "out")
+    for encoder, runs in PLAN.items():
+        for seed in range(runs):
+            short = encoder == "baseline" and seed == 4
+            make_run(out, encoder, seed, 99 if short else 100)
+    analyse = [os.path.join(tmp, "tools", "campaign.sh"), "analyse", "rl-paperSmall"]
+    dest = os.path.join(tmp, "data", "rl", "campaign")
+
+    result = subprocess.run(analyse, capture_output=True, text=True)
+    check(result.returncode == 1 and "not finished (arms with runs left: baseline" in result.stderr,
+          f"a campaign one episode short: {result.returncode} {result.stderr}")
+    check(not os.path.exists(os.path.join(dest, "summary.json")), "a partial campaign was analysed")
+
+    shutil.rmtree(os.path.join(out, "baseline-seed4"))
+    make_run(out, "baseline", 4, 100)
+    result = subprocess.run(analyse, capture_output=True, text=True)
+    check(result.returncode == 0, f"analyse failed: {result.stdout}{result.stderr}")
+    with open(os.path.join(dest, "summary.json")) as f:
+        summary = json.load(f)
+    check(len(summary["runs"]) == 14, f"{len(summary['runs'])} runs in the summary")
+    p = summary["tests"]["pretrained_vs_baseline"]["p"]
+    check(abs(p - 2 / 252) < 1e-12, f"pretrained vs baseline p = {p}, expected 2/252")
+    check(os.path.exists(os.path.join(dest, "campaign.png")), "no figure")
+    for name in ("log.jsonl", "trajectory.jsonl", "manifest.json"):
+        with open(os.path.join(dest, "runs", "random-seed2", name)) as a, \
+                open(os.path.join(out, "random-seed2", name)) as b:
+            check(a.read() == b.read(), f"runs/random-seed2/{name} is not the run's")
+print("campaign analyse: OK")

@@ -608,6 +608,16 @@ def rl_campaign_section(page):
         for name, t in s["tests"].items())
     page.add(f"References: stationary {fmt(refs[f'stationary_{metric}'])}, random "
              f"{fmt(refs[f'random_{metric}'])}. Exact tests: {tests or 'none yet'}.")
+    # The learners' windows fall at other flow times than the references': how much the held
+    # agent's level moves with the flow time bounds what that can change.
+    for d in refs.get("stationary_drift", []):
+        if d.get("early") is not None:
+            page.add(f"The stationary run (seed {d['seed']}) over episodes "
+                     f"{d['early_episodes'][0]}-{d['early_episodes'][1]} (t "
+                     f"{d['early_t'][0]:g}-{d['early_t'][1]:g}): {fmt(d['early'])}; over "
+                     f"{d['late_episodes'][0]}-{d['late_episodes'][1]} (t "
+                     f"{d['late_t'][0]:g}-{d['late_t'][1]:g}): {fmt(d['late'])}, a drift of "
+                     f"{fmt(d['difference'])} with the flow time.")
     per_action = s.get("per_action")
     if per_action and per_action["arms"]:
         arms = ", ".join(f"{e} {fmt(v)}" for e, v in sorted(per_action["arms"].items()))

@@ -26,7 +26,10 @@ The arm-vs-reference tests therefore also hold `difference` (mean endpoint - ref
 below a reference when the whole interval is (declared in session 22, before any endpoint of
 the campaign was computed).
 The summary holds `runs` (encoder, seed, episodes, actions_per_episode, endpoint_<metric>,
-per_action_<metric>), `references` (stationary_<metric>, random_<metric>), `arms` (mean, std, n
+per_action_<metric>), `references` (stationary_<metric>, random_<metric>; stationary_drift,
+descriptive: the stationary run's level over its first episodes, as many as the window holds,
+against the window, with their flow times, since the learners' windows fall at other flow
+times), `arms` (mean, std, n
 per encoder), `tests` (p, p_min; against a reference also difference, ci95), `task` (issue 26's row: see task_row) and `per_action`: secondary and
 descriptive, the mean of the reward part over the same actions with each action alike, which is
 what PPO optimises (an action's reward is its move's mean, whatever the move's duration), beside
@@ -152,6 +155,23 @@ def sign_flip_p(values, reference):
 REFERENCES = ("stationary", "random")
 
 
+def drift(lines, first, last, metric):
+    """Whether a reference's level depends on the flow time (descriptive): its endpoint over the
+    first episodes as many as the window holds against the window itself, with the flow times of
+    each. The references run the same episodes as the learners from the same developed flow, but
+    the learners' episodes last other times, so their windows fall at other flow times."""
+    n = last - first + 1
+    early, late = window(lines, 1, n), window(lines, first, last)
+    if early is None or late is None:
+        return None
+    a, b = endpoint(lines, 1, n, metric), endpoint(lines, first, last, metric)
+    return {"early_episodes": [1, n], "early": a, "early_t": [early[0]["t_start"],
+                                                               early[-1]["t_end"]],
+            "late_episodes": [first, last], "late": b, "late_t": [late[0]["t_start"],
+                                                                  late[-1]["t_end"]],
+            "difference": b - a}
+
+
 def campaign(out, first, last, metric="cd", references=None):
     runs, curves = [], {}
     key = f"endpoint_{metric}"
@@ -160,11 +180,14 @@ def campaign(out, first, last, metric="cd", references=None):
         logs = [l for l in logs if not os.path.basename(os.path.dirname(l)).startswith(REFERENCES)]
         logs += sorted(l for l in glob.glob(os.path.join(references, "*-seed*", "log.jsonl"))
                        if os.path.basename(os.path.dirname(l)).startswith(REFERENCES))
+    drifts = []
     for log in logs:
         lines = read_log(log)
         if not lines:
             continue
         encoder, seed = lines[0]["encoder"], lines[0]["seed"]
+        if encoder == "stationary":
+            drifts.append({"seed": seed, **(drift(lines, first, last, metric) or {})})
         runs.append({"encoder": encoder, "seed": seed, "episodes": len(lines),
                      "actions_per_episode": len(lines[0]["actions"]),
                      key: endpoint(lines, first, last, metric),
@@ -200,7 +223,7 @@ def campaign(out, first, last, metric="cd", references=None):
                             "definition": f"time-weighted {METRICS[metric]} over these episodes"},
                "runs": [{k: v for k, v in r.items() if k != "dir"} for r in runs],
                "references": {f"stationary_{metric}": stationary, f"random_{metric}": random_cd,
-                              "from": references or out},
+                              "from": references or out, "stationary_drift": drifts},
                "arms": arms, "tests": tests, "per_action": per_action_summary}
     return summary, curves
 

@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """`tools/campaign.sh analyse` on a fabricated rl-paperSmall campaign: refused while one run is an
 episode short (and nothing written), then, once every run is finished, the result in
-data/rl/campaign/ (summary.json with every run and the exact test, the figure, each run's logs)."""
+data/rl/campaign/ (summary.json with every run and the exact test, the figure, each run's logs),
+and the results doc's section made from it."""
 import json
 import os
 import shutil
@@ -71,4 +72,18 @@ with tempfile.TemporaryDirectory() as tmp:
         with open(os.path.join(dest, "runs", "random-seed2", name)) as a, \
                 open(os.path.join(out, "random-seed2", name)) as b:
             check(a.read() == b.read(), f"runs/random-seed2/{name} is not the run's")
+
+    # The results doc's section from that summary: the runs' table, the tests, the stationary
+    # run's drift with its flow times (episodes 1-20 at t 150-350, 81-100 at t 950-1150).
+    sys.path.insert(0, os.path.join(repo, "tools"))
+    import make_results_doc  # noqa: E402
+    from pathlib import Path
+    make_results_doc.ROOT, make_results_doc.DATA = Path(tmp), Path(tmp) / "data"
+    page = make_results_doc.Page()
+    make_results_doc.rl_campaign_section(page)
+    text = page.text()
+    check(text.count("\n| baseline |") == 5 and "pretrained_vs_baseline p = 0.00794" in text,
+          f"the results section's table or test:\n{text}")
+    check("over episodes 1-20 (t 150-350): 0.65; over 81-100 (t 950-1150): 0.65, a drift of 0 "
+          "with the flow time" in text, f"the results section's drift line:\n{text}")
 print("campaign analyse: OK")

@@ -46,7 +46,7 @@ with tempfile.TemporaryDirectory() as out:
                   [10, 10, 10, 30])
         write_run(out, "baseline", seed, [0.9, 0.9, 0.60 + 0.01 * seed, 0.70 + 0.01 * seed],
                   [10, 10, 10, 30])
-    write_run(out, "stationary", 0, [0.6, 0.6, 0.6, 0.6], [10, 10, 10, 10], [0.8] * 4)
+    write_run(out, "stationary", 0, [0.64, 0.64, 0.6, 0.6], [10, 10, 10, 10], [0.8] * 4)
     write_run(out, "random", 0, [1.0, 1.0, 0.95, 0.97], [20, 20, 20, 20])
     write_run(out, "random", 1, [1.0, 1.0], [20, 20])  # stopped early: no endpoint
     summary, _ = rl_campaign.campaign(out, 3, 4)
@@ -64,6 +64,11 @@ with tempfile.TemporaryDirectory() as out:
     check(short[0]["endpoint_cd"] is None, "a run without the window has no endpoint")
     check(abs(summary["references"]["stationary_cd"] - 0.6) < 1e-12, "stationary reference")
     check(abs(summary["references"]["random_cd"] - 0.96) < 1e-12, "random reference (one run)")
+    # The stationary run's drift: episodes 1-2 (t 150-170) at 0.64 against the window's 0.6.
+    d = summary["references"]["stationary_drift"][0]
+    check(d["early_episodes"] == [1, 2] and d["early_t"] == [150, 170] and
+          d["late_t"] == [170, 190] and abs(d["early"] - 0.64) < 1e-12 and
+          abs(d["difference"] + 0.04) < 1e-12, f"stationary drift {d}")
     p = summary["tests"]["pretrained_vs_baseline"]["p"]
     check(abs(p - 2 / 252) < 1e-12, f"exact permutation p {p}, expected 2/252")
     # Every pretrained endpoint lies below 0.6: 2 of the 32 sign patterns are as extreme.

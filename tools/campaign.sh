@@ -236,6 +236,11 @@ case "$action" in
       # shellcheck disable=SC2046 # the plan: one word an arm
       /usr/bin/python3 tools/rl_progress.py "$runs/out" --plan $(ARMS=all rl_plan "$name") | sed 's/^/  /'
     fi
+    # A run the queue gave up on (its driver failed) since it last started: it is taken again at
+    # the next start.
+    [ -f "$runs/log" ] && awk '/^rl_queue: started/ { failed = "" }
+      /^rl_queue: .*not taken again/ { failed = failed "  failed: " $0 "\n" }
+      END { printf "%s", failed }' "$runs/log"
     # (not the means a driver prints over every run when it ends: a partial run's is not read)
     [ -f "$runs/log" ] && grep -v "^rl: [a-z]*: mean Cd over the last" "$runs/log" | tail -n 2 | sed 's/^/  log: /'
     ;;

@@ -186,6 +186,8 @@ def main():
                 print(f"{run.name()}: waits for a run before it to finish")
         return
 
+    say(f"started: {len(runs)} runs on {args.workers} cores, "
+        f"{sum(r.finished() for r in runs)} finished")
     threads = [threading.Thread(target=worker, args=(k + 1,)) for k in range(args.workers)]
     for t in threads:
         t.start()

@@ -66,7 +66,8 @@ with tempfile.TemporaryDirectory() as tmp:
               if line.startswith("rl_queue: core") and " from episode " in line]
     check(starts[:3] == ["baseline-seed1", "pretrained-seed0", "pretrained-seed1"],
           f"order of the runs taken: {starts}\n{result.stdout}")
-    check("every run finished" in log, "the queue did not say it finished")
+    check("rl_queue: started: 6 runs on 2 cores, 1 finished" in log and "every run finished" in log,
+          "the queue did not say how it started and that it finished")
 
     # A run whose driver fails is not taken again; the queue fails and names it.
     result = subprocess.run(

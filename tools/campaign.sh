@@ -219,6 +219,12 @@ case "$action" in
     PERCEPTFOAM_LIB_DIR="$bin/lib" "$bin/driver" --help > /dev/null 2>&1 || status=$?
     [ "$status" -eq 132 ] && { echo "campaign: $bin/driver ($(cat "$bin/REVISION")) uses instructions this CPU lacks (Illegal instruction): rebuild its revision's driver portably (from 4ed7a4d on that is the default; before it: cmake -DPERCEPTFOAM_LEARNING_NATIVE=OFF -DCMAKE_CXX_FLAGS=-march=x86-64-v3, as docs/rl.md says of rl-paperSmall) and put it in $bin" >&2; exit 1; }
     [ "$status" -eq 0 ] || { echo "campaign: $bin/driver --help failed with status $status" >&2; exit 1; }
+    if [ "${name#rl-}" != "$name" ] && [ -d "$runs/out" ]; then
+      # Where the runs stand now: status says what this leg has made since (for the ledger).
+      # shellcheck disable=SC2046 # the plan: one word an arm
+      /usr/bin/python3 tools/rl_progress.py "$runs/out" --plan $(ARMS=all rl_plan "$name") \
+        --json "$runs/progress-start.json" > /dev/null
+    fi
     echo "$(date -u +%FT%TZ) start: $cmd" >> "$runs/history.log"
     PERCEPTFOAM_LIB_DIR="$bin/lib" nohup bash -c "$cmd" >> "$runs/log" 2>&1 &
     echo $! > "$runs/pid"
@@ -233,8 +239,10 @@ case "$action" in
     done
     [ -f "$runs/study/study.json" ] && /usr/bin/python3 tools/perception_study.py status "$runs/study" | sed 's/^/  /'
     if [ "${name#rl-}" != "$name" ] && [ -d "$runs/out" ]; then
+      since=()
+      [ -f "$runs/progress-start.json" ] && since=(--since "$runs/progress-start.json" --cores "${WORKERS:-2}")
       # shellcheck disable=SC2046 # the plan: one word an arm
-      /usr/bin/python3 tools/rl_progress.py "$runs/out" --plan $(ARMS=all rl_plan "$name") | sed 's/^/  /'
+      /usr/bin/python3 tools/rl_progress.py "$runs/out" --plan $(ARMS=all rl_plan "$name") "${since[@]}" | sed 's/^/  /'
     fi
     # A run the queue gave up on (its driver failed) since it last started: it is taken again at
     # the next start.

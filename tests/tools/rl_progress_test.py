@@ -53,7 +53,7 @@ with tempfile.TemporaryDirectory() as out:
 
     p = arms["pretrained"]
     check(p["finished_runs"] == 1, f"pretrained finished runs {p['finished_runs']}")
-    check(p["current"] == {"seed": 1, "episode": 1}, f"pretrained stands at {p['current']}")
+    check(p["current"] == [{"seed": 1, "episode": 1}], f"pretrained stands at {p['current']}")
     check(p["episodes_left"] == 3 + 4, f"pretrained episodes left {p['episodes_left']}")
     check(abs(p["units_per_episode"] - 70 / 5) < 1e-12, f"units/episode {p['units_per_episode']}")
     check(abs(p["wall_s_per_unit"] - 250 / 40) < 1e-12, f"wall-s/unit {p['wall_s_per_unit']}")
@@ -64,12 +64,30 @@ with tempfile.TemporaryDirectory() as out:
     check(abs(b["wall_s_per_unit"] - 2.0) < 1e-12, f"baseline wall-s/unit {b['wall_s_per_unit']}")
 
     r = arms["random"]
-    check(r["current"] is None and r["finished_runs"] == 0 and r["episodes_left"] == 8,
+    check(r["current"] == [] and r["finished_runs"] == 0 and r["episodes_left"] == 8,
           f"random (not started) {r}")
     check(r["hours_left"] is None, "an arm with no episode has no rate, so no hours left")
     check("random: not started" in text, f"the text does not say random has not started:\n{text}")
     check("mean_cd" not in json.dumps(arms) and "0.87" not in text,
           "progress must not report drag (a partial run's endpoint is not read)")
+
+    # A leg: since the --json above, pretrained seed 1 gains two episodes (50 units) and random
+    # seed 0 begins (one of 20 units): 70 units. Two runs of one arm under way are both shown.
+    import shutil
+    shutil.rmtree(os.path.join(out, "pretrained-seed1"))
+    write_run(out, "pretrained", 1, [(30, 150), (25, 100), (25, 100)])
+    write_run(out, "pretrained", 2, [(10, 50)])
+    write_run(out, "random", 0, [(20, 100)])
+    result = subprocess.run([sys.executable, tool, out, "--plan", "pretrained:3", "baseline:1",
+                             "random:2", "--since", os.path.join(out, "progress.json")],
+                            capture_output=True, text=True)
+    check(result.returncode == 0, f"--since failed: {result.stderr}")
+    check("80 simulated units" in result.stdout and
+          "pretrained-seed1 episodes 1 -> 3" in result.stdout and
+          "pretrained-seed2 episodes 0 -> 1" in result.stdout and
+          "random-seed0 episodes 0 -> 1" in result.stdout and
+          "baseline-seed0" not in result.stdout.split("since")[1] and
+          "seed 1 after ep 3, 2 after ep 1" in result.stdout, f"the leg:\n{result.stdout}")
 
     # A damaged line: the error names the file and the line.
     with open(os.path.join(out, "baseline-seed0", "log.jsonl"), "a") as f:

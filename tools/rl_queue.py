@@ -126,9 +126,9 @@ def main():
     running, failed = set(), set()
 
     def pick():
-        """The runnable run to take next (begun first, then most simulated time left), "wait"
-        when the only ones left
-        wait for a run in progress, None when nothing is left to take (under lock)."""
+        """The runnable run to take next (begun first, then most simulated time left); "wait"
+        when the only ones left wait for a run in progress; None when nothing is left to take.
+        Called under the lock."""
         rates = {e: units_per_episode(e) for e in {r.encoder for r in runs}}
         slowest = max([v for v in rates.values() if v is not None], default=1.0)
         open_runs = [r for r in runs if r.name() not in running | failed and not r.finished()]

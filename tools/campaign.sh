@@ -38,7 +38,8 @@
 #                    5 seeds each, and the random (3 seeds) and stationary references over the
 #                    same developed flow: 14 runs on WORKERS cores (default 2), each core taking
 #                    the next run as it frees (tools/rl_queue.py: begun runs first, then the
-#                    longest). ARMS=learners or ARMS=references queues only those;
+#                    learners' by seed, then the references'). ARMS=learners or ARMS=references
+#                    queues only those;
 #                    `pack` keeps runs/rl-paperSmall/out (tools/pack_run_folder.sh)
 #   rl-lift-paperSmall  issue 26's RL task: lift-fluctuation reduction (tools/plans/rl-lift-
 #                    fluctuation.json: 50 episodes x 10 actions), pretrained (the selected encoder)

@@ -10,11 +10,17 @@ OUT --resume --encoder E --seed S --repeats 1` (the arguments after `--` are pas
 so a run goes on from its checkpoint when it has one. Why not one `--repeats N` process per
 encoder: the arms differ in length (on paperSmall a baseline episode is ~60 simulated units, a
 pretrained one ~33), so with one process an arm, a core idles once its arm ends while the other
-arm goes on for days. Here a free core takes, of the runs not finished and not running, a run
-already begun before any fresh one (so that few runs stand half done: if the campaign were cut
-short, its finished runs could still be read), and among those the one with the most simulated
-time left (longest first: the campaign ends soonest), estimated as its episodes left times its
-arm's mean units per episode so far (an arm with none yet counts as the slowest arm).
+arm goes on for days. Here a free core takes, of the runs not finished and not running:
+1. a run already begun (so that few runs stand half done);
+2. else a learner's run (pretrained, baseline), lowest seed first: were the campaign cut short,
+   the arms would have the same seeds finished, and the primary test, pretrained vs baseline,
+   could be read on them;
+3. else a reference's run (random, stationary).
+Within each, the run with most simulated time left goes first (longest first, so that the
+campaign ends soonest), estimated as its episodes left times its arm's mean units per episode so
+far (an arm with none yet counts as the slowest arm). On rl-paperSmall's estimates after session
+22 this order ends with the same makespan as longest-first alone (~58 h of both cores) and has
+the learners finished ~8 h sooner.
 
 A run is the same whichever process makes it: the driver seeds a run by its own seed only (seed
 S of `--seed 0 --repeats 5` equals `--seed S --repeats 1`: checked on the frozen d4eb9d9 driver,
@@ -37,6 +43,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rl_progress import read_episodes  # noqa: E402
+
+
+REFERENCES = ("random", "stationary")  # the encoders that do not learn
 
 
 def say(text):
@@ -126,7 +135,8 @@ def main():
     running, failed = set(), set()
 
     def pick():
-        """The runnable run to take next (begun first, then most simulated time left); "wait"
+        """The runnable run to take next (begun; learners by seed; references; longest first
+        within each); "wait"
         when the only ones left wait for a run in progress; None when nothing is left to take.
         Called under the lock."""
         rates = {e: units_per_episode(e) for e in {r.encoder for r in runs}}
@@ -135,8 +145,11 @@ def main():
         candidates = [r for r in open_runs if runnable(r)]
         if not candidates:
             return "wait" if open_runs and running else None
-        return max(candidates, key=lambda r: (r.done() > 0, (r.episodes - r.done()) *
-                                              (rates[r.encoder] or slowest), -runs.index(r)))
+        def priority(r):
+            learner = r.encoder not in REFERENCES
+            left = (r.episodes - r.done()) * (rates[r.encoder] or slowest)
+            return (r.done() > 0, learner, -r.seed if learner else 0, left, -runs.index(r))
+        return max(candidates, key=priority)
 
     def command(run):
         base = run.first_seed()

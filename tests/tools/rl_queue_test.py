@@ -2,8 +2,8 @@
 """tools/rl_queue.py with the real driver on the synthetic environment: the runs it makes on two
 cores, one process a run, equal those of one `--repeats 2` process per encoder, line for line
 (but the clock fields); a run begun by `--seed 0 --repeats 2` and stopped is resumed with that
-seed; a free core takes a begun run first, then the one with most simulated time left; a run
-that fails is not taken again and the queue says what is not finished.
+seed; a free core takes a begun run first, then the learners' runs by seed, then the
+references'; a run that fails is not taken again and the queue says what is not finished.
 
     rl_queue_test.py DRIVER WEIGHTS"""
 import json
@@ -45,7 +45,7 @@ with tempfile.TemporaryDirectory() as tmp:
 
     result = subprocess.run(
         [sys.executable, queue, "--driver", driver, "--out", queued, "--workers", "2",
-         "--plan", "pretrained:2", "baseline:2", "random:2", "--episodes", "3",
+         "--plan", "random:2", "baseline:2", "pretrained:2", "--episodes", "3",
          "--weights", f"pretrained={weights}", f"baseline={weights}", f"random={weights}",
          "--", "--environment", "synthetic", "--preset", "tiny", "--no-plot"],
         capture_output=True, text=True)
@@ -60,12 +60,13 @@ with tempfile.TemporaryDirectory() as tmp:
           "resuming" in log and "baseline-seed1 after episode 1" in log,
           f"baseline-seed1 was not resumed from its checkpoint:\n{log[-3000:]}")
     check("baseline-seed0 from episode" not in log, "a finished run was taken")
-    # The begun run first (baseline-seed1, though it has the least left), then the fresh ones in
-    # plan order (3 episodes each, at the only rate known, baseline's).
+    # The begun run first (baseline-seed1, though it has the least left), then the learner's fresh
+    # runs by seed, then the references (all 3 episodes at the same rate: the plan, which lists
+    # random first, only breaks ties).
     starts = [line.split(": ")[2].split(" ")[0] for line in log.splitlines()
               if line.startswith("rl_queue: core") and " from episode " in line]
-    check(starts[:3] == ["baseline-seed1", "pretrained-seed0", "pretrained-seed1"],
-          f"order of the runs taken: {starts}\n{result.stdout}")
+    check(starts == ["baseline-seed1", "pretrained-seed0", "pretrained-seed1", "random-seed0",
+                     "random-seed1"], f"order of the runs taken: {starts}\n{result.stdout}")
     check("rl_queue: started: 6 runs on 2 cores, 1 finished" in log and "every run finished" in log,
           "the queue did not say how it started and that it finished")
 

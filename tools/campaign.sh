@@ -379,11 +379,17 @@ print(" ".join(a["encoder"] for a in json.load(open(sys.argv[1]))["arms"] if a["
     [ -z "$left" ] || { echo "campaign: $name is not finished (arms with runs left: $left; tools/campaign.sh status $name): its endpoints are read once every run is" >&2; exit 1; }
     mkdir -p "$dest"
     /usr/bin/python3 tools/rl_campaign.py "$runs/out" "${options[@]}" --json "$dest/summary.json" --figure "$dest/campaign.png"
+    # The first and last episode of each learner's first seed, and its vorticity and surface
+    # pressure early and late in training (its snapshots; OpenFOAM's postProcess).
+    /usr/bin/python3 tools/plot_rl.py "$runs/out"
+    for figure in trajectories.png snapshots.png; do
+      [ ! -f "$runs/out/$figure" ] || cp "$runs/out/$figure" "$dest/"
+    done
     for run in "$runs"/out/*-seed*/; do
       mkdir -p "$dest/runs/$(basename "$run")"
       cp "$run"/log.jsonl "$run"/trajectory.jsonl "$run"/manifest.json "$dest/runs/$(basename "$run")/"
     done
-    echo "campaign: wrote $dest (summary.json, campaign.png, runs/: each run's logs and manifest); next: /usr/bin/python3 tools/make_results_doc.py, then commit $dest and docs/results.md"
+    echo "campaign: wrote $dest (summary.json, campaign.png, trajectories.png, snapshots.png, runs/: each run's logs and manifest); next: /usr/bin/python3 tools/make_results_doc.py, then commit $dest and docs/results.md"
     ;;
   *) echo "usage: campaign.sh start|status|finish|drain|stop|pack|analyse NAME" >&2; exit 2 ;;
 esac

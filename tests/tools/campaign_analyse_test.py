@@ -38,12 +38,16 @@ def make_run(out, encoder, seed, episodes):
     with open(os.path.join(folder, "manifest.json"), "w") as f:
         json.dump({"config": {"episodes": 100}}, f)
     with open(os.path.join(folder, "trajectory.jsonl"), "w") as f:
-        f.write('{"t": 150}\n')
+        for k in range(1, episodes + 1):
+            t0 = 150.0 + 10 * (k - 1)
+            f.write(json.dumps({"episode": k, "time": [t0, t0 + 5, t0 + 10],
+                                "agent_y": [0.0, 0.1, 0.2], "agent_cd": [cd, cd, cd]}) + "\n")
 
 
 with tempfile.TemporaryDirectory() as tmp:
     os.makedirs(os.path.join(tmp, "tools"))
-    for tool in ("campaign.sh", "rl_progress.py", "rl_campaign.py"):
+    for tool in ("campaign.sh", "rl_progress.py", "rl_campaign.py", "plot_rl.py", "plot_flow.py",
+                 "foam_io.py"):
         shutil.copy(os.path.join(repo, "tools", tool), os.path.join(tmp, "tools"))
     out = os.path.join(tmp, "runs", "rl-paperSmall", "out")
     for encoder, runs in PLAN.items():
@@ -67,7 +71,8 @@ with tempfile.TemporaryDirectory() as tmp:
     check(len(summary["runs"]) == 14, f"{len(summary['runs'])} runs in the summary")
     p = summary["tests"]["pretrained_vs_baseline"]["p"]
     check(abs(p - 2 / 252) < 1e-12, f"pretrained vs baseline p = {p}, expected 2/252")
-    check(os.path.exists(os.path.join(dest, "campaign.png")), "no figure")
+    check(os.path.exists(os.path.join(dest, "campaign.png")) and
+          os.path.exists(os.path.join(dest, "trajectories.png")), "no figures")
     for name in ("log.jsonl", "trajectory.jsonl", "manifest.json"):
         with open(os.path.join(dest, "runs", "random-seed2", name)) as a, \
                 open(os.path.join(out, "random-seed2", name)) as b:

@@ -623,9 +623,12 @@ def rl_campaign_section(page):
         arms = ", ".join(f"{e} {fmt(v)}" for e, v in sorted(per_action["arms"].items()))
         page.add(f"Also the {per_action['definition']}: {arms}; pretrained "
                  f"vs baseline p = {fmt(per_action['pretrained_vs_baseline_p'], 3)}.")
-    figure = path.parent / "campaign.png"
-    if figure.exists():
-        page.add(f"![mean +- std per encoder against episode](../{rel(figure)})")
+    for name, caption in (("campaign.png", "mean +- std per encoder against episode"),
+                          ("snapshots.png", "vorticity and surface pressure early and late in "
+                                            "training (first seed of each learner)")):
+        figure = path.parent / name
+        if figure.exists():
+            page.add(f"![{caption}](../{rel(figure)})")
 
 
 def tasks_section(page):

@@ -122,10 +122,14 @@ command_of() {
       # simulated time left as it frees (tools/rl_queue.py). The learners take the selected
       # encoder; the references started with the reduced horizon-10 file (only its input
       # standardisation reaches them) and keep it.
-      local selected="" reduced="$root/data/pretrained/reduced-h10/encoder.json" plan
+      local reduced="$root/data/pretrained/reduced-h10/encoder.json" plan selected
+      local weights_of="random=$reduced stationary=$reduced"
       plan=$(rl_plan "$1") || exit 2
-      [ "${ARMS:-all}" = references ] || selected=$(selected_weights) || exit 1
-      echo "/usr/bin/python3 $root/tools/rl_queue.py --driver $bin/driver --out $runs/out --workers ${WORKERS:-2} --episodes 100 --plan $plan --weights pretrained=$selected baseline=$selected random=$reduced stationary=$reduced -- --preset paperSmall --no-plot" ;;
+      if [ "${ARMS:-all}" != references ]; then
+        selected=$(selected_weights) || exit 1
+        weights_of="pretrained=$selected baseline=$selected $weights_of"
+      fi
+      echo "/usr/bin/python3 $root/tools/rl_queue.py --driver $bin/driver --out $runs/out --workers ${WORKERS:-2} --episodes 100 --plan $plan --weights $weights_of -- --preset paperSmall --no-plot" ;;
     rl-lift-paperSmall)
       weights=$(selected_weights) || exit 1
       echo "/usr/bin/python3 $root/tools/rl_queue.py --driver $bin/driver --out $runs/out --workers ${WORKERS:-2} --episodes 50 --plan $(rl_plan "$1") --weights pretrained=$weights baseline=$weights -- --preset paperSmall --config $root/tools/plans/rl-lift-fluctuation.json --no-plot" ;;

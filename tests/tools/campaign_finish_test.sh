@@ -87,8 +87,9 @@ finish_at_boundary() {
   [[ $status_line == *": stopped,"* ]] || fail "$campaign: status says '$status_line' after finish (pack would refuse)"
 }
 
-# The queue: the two runs it starts first (plan order, nothing logged yet), and no third.
-finish_at_boundary rl-paperSmall "pretrained seed 0" "pretrained seed 1"
+# The queue: the two runs it starts first (the references only: random seeds 0 and 1, two runs
+# of one arm), and no third.
+ARMS=references finish_at_boundary rl-paperSmall "random seed 0" "random seed 1"
 [ "$(grep -c " from episode " "$log")" -eq 2 ] || fail "the queue started other runs than its first two"
 # A shell of `stationary && random`: random never starts.
 finish_at_boundary rl-medium-calibration "stationary seed 0"

@@ -266,11 +266,16 @@ case "$action" in
       { echo "campaign: finish is for the rl campaigns; $name stops at restart points with stop (a study: drain)" >&2; exit 2; }
     campaign_runs || { echo "campaign: $name is not running"; exit 0; }
     pid=$(cat "$runs/pid")
-    drivers=$(pgrep -P "$pid" -f "$bin/driver rl" || true)
-    if [ -n "$drivers" ]; then
-      # The shell first, so that it starts no further arm (`A && B`, `A & B & wait; C`).
+    if tr '\0' ' ' < "/proc/$pid/cmdline" | grep -q "^$bin/driver rl "; then
+      drivers=$pid  # the shell ran its one driver in its place
+    else
+      # The shell (or queue) first, so that it starts no further run (`A && B`, the queue):
+      # frozen while its drivers are listed, so that none starts in between.
+      kill -STOP "$pid"
+      drivers=$(pgrep -P "$pid" -f "$bin/driver rl" || true)
       kill -TERM "$pid" 2>/dev/null || true
-    else drivers=$pid; fi  # the shell ran one driver in its place
+      kill -CONT "$pid" 2>/dev/null || true
+    fi
     episodes_of() { grep -c "${lines[$1]}" "$runs/log" || true; }
     declare -A arm lines before
     for d in $drivers; do

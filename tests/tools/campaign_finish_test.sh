@@ -19,7 +19,7 @@ bin="$tmp/runs/rl-paperSmall/bin"
 mkdir -p "$bin/lib"
 echo stand-in > "$bin/REVISION"
 
-# A stand-in for `driver rl`: episodes of 4 s, each a "solver" child; after each, the line the real
+# A stand-in for `driver rl`: episodes of 6 s, each a "solver" child; after each, the line the real
 # driver prints once its checkpoint is written. Stopped, it says how far into an episode it was.
 cat > "$bin/driver" << 'STAND_IN'
 #!/usr/bin/env bash
@@ -33,7 +33,7 @@ trap 'true' TERM
 episode=0
 while true; do
   start=$(date +%s%N)
-  sleep 4 &
+  sleep 6 &
   if ! wait $!; then
     echo "stand-in [$arm seed $seed]: stopped $((($(date +%s%N) - start) / 1000000)) ms into episode $((episode + 1))" >&2
     exit 1

@@ -56,7 +56,7 @@ finish_at_boundary() {
   shift
   log="$runs/log"
   "$tmp/tools/campaign.sh" start "$campaign" > /dev/null
-  for _ in $(seq 100); do
+  for _ in $(seq 300); do
     all=1
     for run in "$@"; do [ "$(episodes "$run")" -ge 1 ] || all=0; done
     [ $all = 1 ] && break

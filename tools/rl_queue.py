@@ -166,12 +166,13 @@ def main():
                 run = pick()
                 if run is not None and run != "wait":
                     running.add(run.name())
+                    # (said under the lock: the log lists the runs in the order they were taken)
+                    say(f"core {number}: {run.name()} from episode {run.done()} of {run.episodes}")
             if run is None:
                 return
             if run == "wait":
                 time.sleep(10)
                 continue
-            say(f"core {number}: {run.name()} from episode {run.done()} of {run.episodes}")
             status = subprocess.call(command(run))
             with lock:
                 running.discard(run.name())

@@ -95,6 +95,17 @@ ARMS=references finish_at_boundary rl-paperSmall "random seed 0" "random seed 1"
 finish_at_boundary rl-medium-calibration "stationary seed 0"
 grep -q "^rl \[random" "$log" && fail "rl-medium-calibration: random started after finish"
 
+# `stop` (at once, not at a boundary): the queue goes first, so no run starts in place of the
+# drivers it stops.
+log="$tmp/runs/rl-paperSmall/log"
+ARMS=learners "$tmp/tools/campaign.sh" start rl-paperSmall > /dev/null
+for _ in $(seq 100); do [ "$(pgrep -c -f "$bin/driver rl")" -ge 2 ] && break; sleep 0.1; done
+[ "$(pgrep -c -f "$bin/driver rl")" -ge 2 ] || fail "the queue started no drivers"
+"$tmp/tools/campaign.sh" stop rl-paperSmall > /dev/null
+sleep 2
+pgrep -f "$bin/driver rl" > /dev/null && fail "a driver runs after stop (or one started in place of those stopped)"
+[[ $("$tmp/tools/campaign.sh" status rl-paperSmall | sed -n 1p) == *": stopped,"* ]] || fail "status after stop"
+
 # Not running: nothing to do. Not an rl campaign: refused.
 [[ $("$tmp/tools/campaign.sh" finish rl-paperSmall) == *"is not running"* ]] || fail "finish of a stopped campaign"
 status=0

@@ -118,8 +118,8 @@ command_of() {
       local tool="/usr/bin/python3 $root/tools/perception_study.py"
       echo "$tool plan $runs/study --plan $root/tools/plans/tasks-paper.json && $tool run $runs/study --driver $bin/driver --jobs 2" ;;
     rl-paperSmall)
-      # Every run of the arms ARMS names, on both cores, each core taking the run with most
-      # simulated time left as it frees (tools/rl_queue.py). The learners take the selected
+      # Every run of the arms ARMS names, on WORKERS cores, each core taking the next run as it
+      # frees (tools/rl_queue.py, which says in what order). The learners take the selected
       # encoder; the references started with the reduced horizon-10 file (only its input
       # standardisation reaches them) and keep it.
       local reduced="$root/data/pretrained/reduced-h10/encoder.json" plan selected
@@ -277,10 +277,10 @@ case "$action" in
       kill -CONT "$pid" 2>/dev/null || true
     fi
     episodes_of() { grep -c "${lines[$1]}" "$runs/log" || true; }
+    option() { sed -n "/^--$1\$/{n;p;q}" <<< "$args"; }  # the value of --$1 in a driver's $args
     declare -A arm lines before
     for d in $drivers; do
       args=$(tr '\0' '\n' < "/proc/$d/cmdline")
-      option() { sed -n "/^--$1\$/{n;p;q}" <<< "$args"; }
       first=$(option seed) repeats=$(option repeats)
       first=${first:-0} repeats=${repeats:-1}
       arm[$d]="$(option encoder) seed $first$( [ "$repeats" -eq 1 ] || echo "-$((first + repeats - 1))")"
@@ -375,12 +375,8 @@ case "$action" in
         options=(--first 41 --last 50 --metric lift_std --references "${references[0]}") ;;
       *) echo "campaign: analyse is for rl-paperSmall and rl-lift-paperSmall (a study: tools/perception_study.py analyse)" >&2; exit 2 ;;
     esac
-    unfinished() {  # OUT PLAN: the arms of PLAN with a run not finished in OUT
-      # shellcheck disable=SC2086 # the plan: one word an arm
-      /usr/bin/python3 tools/rl_progress.py "$1" --plan $2 --json "$runs/progress.json" > /dev/null &&
-        /usr/bin/python3 -c 'import json, sys
-print(" ".join(a["encoder"] for a in json.load(open(sys.argv[1]))["arms"] if a["finished_runs"] < a["runs"]))' "$runs/progress.json"
-    }
+    # shellcheck disable=SC2086 # the plan: one word an arm
+    unfinished() { /usr/bin/python3 tools/rl_progress.py "$1" --plan $2 --unfinished; }  # OUT PLAN
     [ -d "$runs/out" ] || { echo "campaign: $name has no runs ($runs/out)" >&2; exit 1; }
     left=$(unfinished "$runs/out" "$(ARMS=all rl_plan "$name")")
     [ ${#references[@]} -eq 0 ] || left="$left $(unfinished "${references[0]}" "${references[1]}")"

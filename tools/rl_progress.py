@@ -2,7 +2,7 @@
 """Where an rl campaign stands and how long it has left, from its runs' own logs.
 
     tools/rl_progress.py OUT --plan pretrained:5 baseline:5 random:3 stationary:1 [--json FILE]
-                         [--since EARLIER.json [--cores 2]]
+                         [--since EARLIER.json [--cores 2]] [--unfinished]
 
 OUT is a `driver rl --out` folder (one ENCODER-seedK sub-folder per run); --plan gives the runs
 each encoder (arm) is to make, seeds 0 .. N-1 as `--repeats N` makes them. Per arm it prints the
@@ -109,12 +109,13 @@ def leg(before, arms, cores):
     return head, lines
 
 
-def parse_plan(items):
+def parse_plan(items, tool="rl_progress"):
+    """--plan's ENCODER:RUNS entries as (encoder, runs) (also tools/rl_queue.py's)."""
     plan = []
     for item in items:
         encoder, _, runs = item.partition(":")
         if not encoder or not runs.isdigit() or int(runs) < 1:
-            sys.exit(f"rl_progress: --plan entry '{item}': expected ENCODER:RUNS, RUNS >= 1")
+            sys.exit(f"{tool}: --plan entry '{item}': expected ENCODER:RUNS, RUNS >= 1")
         plan.append((encoder, int(runs)))
     return plan
 
@@ -131,6 +132,9 @@ def main():
                              "(a session's leg)")
     parser.add_argument("--cores", type=int, default=2,
                         help="with --since: the cores the runs had, for the rate per core")
+    parser.add_argument("--unfinished", action="store_true",
+                        help="print only the arms with a run not finished, one line, space-"
+                             "separated (empty when the campaign is finished)")
     args = parser.parse_args()
     if not args.out.is_dir():
         sys.exit(f"rl_progress: {args.out}: no such folder")
@@ -138,6 +142,9 @@ def main():
         sys.exit(f"rl_progress: --window {args.window}: must be at least 1")
     per_run = episodes_per_run(args.out)
     arms = [arm_progress(args.out, e, n, per_run, args.window) for e, n in parse_plan(args.plan)]
+    if args.unfinished:
+        print(" ".join(a["encoder"] for a in arms if a["finished_runs"] < a["runs"]))
+        return
 
     print(f"{'arm':<11} {'runs done':>9}  {'stands':<26} {'episodes left':>13} "
           f"{'units/ep':>8} {'wall-s/unit':>11} {'hours left':>10}  log written (UTC)")

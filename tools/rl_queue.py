@@ -18,9 +18,9 @@ arm goes on for days. Here a free core takes, of the runs not finished and not r
 3. else a reference's run (random, stationary).
 Within each, the run with most simulated time left goes first (longest first, so that the
 campaign ends soonest), estimated as its episodes left times its arm's mean units per episode so
-far (an arm with none yet counts as the slowest arm). On rl-paperSmall's estimates after session
-22 this order ends with the same makespan as longest-first alone (~58 h of both cores) and has
-the learners finished ~8 h sooner.
+far (an arm with none yet counts as the slowest arm). A greedy simulation of two cores over
+rl-paperSmall's estimated run lengths after session 22 (not a measurement) gave this order the
+same end as longest-first alone (~58 h of both cores), with the learners finished ~8 h sooner.
 
 A run is the same whichever process makes it: the driver seeds a run by its own seed only (seed
 S of `--seed 0 --repeats 5` equals `--seed S --repeats 1`: checked on the frozen d4eb9d9 driver,
@@ -42,10 +42,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from rl_progress import read_episodes  # noqa: E402
-
-
-REFERENCES = ("random", "stationary")  # the encoders that do not learn
+from rl_campaign import REFERENCES  # noqa: E402  (the encoders that do not learn)
+from rl_progress import parse_plan, read_episodes  # noqa: E402
 
 
 def say(text):
@@ -116,10 +114,8 @@ def main():
         sys.exit(f"rl_queue: --workers {args.workers}: must be at least 1")
     weights = dict(parse_pairs(args.weights, "=", "--weights"))
     runs = []
-    for encoder, count in parse_pairs(args.plan, ":", "--plan"):
-        if not count.isdigit() or int(count) < 1:
-            sys.exit(f"rl_queue: --plan {encoder}:{count}: RUNS must be a whole number >= 1")
-        runs += [Run(args.out, encoder, seed, args.episodes) for seed in range(int(count))]
+    for encoder, count in parse_plan(args.plan, "rl_queue"):
+        runs += [Run(args.out, encoder, seed, args.episodes) for seed in range(count)]
     by_name = {r.name(): r for r in runs}
 
     def units_per_episode(encoder):

@@ -12,7 +12,8 @@ fail() { echo "FAIL: $*"; cat "$tmp/finish.out" "$log" 2>/dev/null; exit 1; }
 
 # A checkout of its own: campaign.sh works from the folder above tools/.
 mkdir -p "$tmp/tools" "$tmp/data/pretrained/paper-selected" "$tmp/data/pretrained/reduced-h10"
-cp "$repo/tools/campaign.sh" "$repo/tools/rl_queue.py" "$repo/tools/rl_progress.py" "$tmp/tools/"
+cp "$repo/tools/campaign.sh" "$repo/tools/rl_queue.py" "$repo/tools/rl_progress.py" \
+  "$repo/tools/rl_campaign.py" "$tmp/tools/"
 echo '{}' > "$tmp/data/pretrained/paper-selected/encoder-without-input-tensors.json"
 echo '{}' > "$tmp/data/pretrained/reduced-h10/encoder.json"
 bin="$tmp/runs/rl-paperSmall/bin"

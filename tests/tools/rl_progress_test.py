@@ -89,6 +89,11 @@ with tempfile.TemporaryDirectory() as out:
           "baseline-seed0" not in result.stdout.split("since")[1] and
           "seed 1 after ep 3, 2 after ep 1" in result.stdout, f"the leg:\n{result.stdout}")
 
+    # --unfinished: only the arms with a run left (pretrained 3 runs of 4 episodes, 2 begun).
+    result = subprocess.run([sys.executable, tool, out, "--plan", "pretrained:3", "baseline:1",
+                             "--unfinished"], capture_output=True, text=True)
+    check(result.stdout == "pretrained baseline\n", f"--unfinished: {result.stdout!r}")
+
     # A damaged line: the error names the file and the line.
     with open(os.path.join(out, "baseline-seed0", "log.jsonl"), "a") as f:
         f.write('{"episode": 3}\n')

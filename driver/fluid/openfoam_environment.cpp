@@ -23,6 +23,14 @@ std::string commandFilePath(const fs::path& caseDir) {
 }
 fs::path stopFilePath(const fs::path& caseDir) { return caseDir / "commands" / "stop.txt"; }
 
+// The pause between two looks at the samples while an action runs. A look lists the samples
+// folder (a start folder per solver run, ~100 by the end of a campaign run) and opens the newest
+// file: every 2 ms, as until session 24, that cost each driver a quarter of a core, taken from
+// the solvers beside it (2 drivers and 2 solvers on 2 cores). The solver waits for the next
+// command after an action's last sample, so the pause only delays that command: <= 50 ms an
+// action, against the tens of wall seconds an action takes. The samples read are the same.
+constexpr std::chrono::milliseconds kSamplePollPause{50};
+
 double secondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
@@ -315,7 +323,7 @@ std::vector<Sample> OpenFoamEnvironment::waitForSamples(double untilTime) {
                         " wall seconds (hung?) and was stopped; last lines of " + log.string() +
                         ":\n" + tailOfFile(log.string(), 30));
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    std::this_thread::sleep_for(kSamplePollPause);
   }
   return samples;
 }

@@ -598,6 +598,24 @@ def rl_campaign_section(page):
     rows = [[r["encoder"], r["seed"], r["episodes"], fmt(r[f"endpoint_{metric}"])]
             for r in s["runs"]]
     page.table(["encoder", "seed", "episodes", f"endpoint ({metric})"], rows, [rel(path)])
+    # How each learner's updates went (descriptive): a critic that gives every state the same
+    # value leaves the policy a state-blind baseline, which a reader of the endpoints should know.
+    health = [(r, r["learning"]) for r in s["runs"] if r.get("learning")]
+    if health:
+        page.add("How the learners' updates went (descriptive, not an endpoint): the updates "
+                 "whose critic gave every state of the episode the same value (explained "
+                 "variance 0 to rounding: its perception no longer responds to the taps, and the "
+                 "advantages are the returns less a constant), and the medians over all updates.")
+        page.table(["encoder", "seed", "updates", "constant critic (from episode)",
+                    "approx KL", "clip fraction", "explained variance", "abs adv-step corr"],
+                   [[r["encoder"], r["seed"], h["updates"],
+                     f"{h['constant_value_updates']}"
+                     + (f" (every one from {h['constant_value_from_episode']})"
+                        if h["constant_value_from_episode"] else ""),
+                     fmt(h["median_approx_kl"]), fmt(h["median_clip_fraction"], 3),
+                     fmt(h["median_explained_variance"], 3),
+                     fmt(h["median_abs_advantage_step_correlation"], 3)] for r, h in health],
+                   [rel(path)])
     refs = s["references"]
     # An exact test's p cannot go below p_min (2/32 for a sign-flip of 5 runs): say so beside it,
     # with the difference's interval where the summary has one.

@@ -34,6 +34,9 @@ per encoder), `tests` (p, p_min; against a reference also difference, ci95), `ta
 descriptive, the mean of the reward part over the same actions with each action alike, which is
 what PPO optimises (an action's reward is its move's mean, whatever the move's duration), beside
 the time-weighted endpoint, which is what is scored.
+Each learner run also holds `learning` (learning_health: how its updates went, descriptive, not
+an endpoint; added in session 24 after baseline seed 0's logs showed a critic whose output no
+longer depended on the state, before any endpoint was computed).
 """
 import argparse
 import glob
@@ -154,6 +157,38 @@ def sign_flip_p(values, reference):
 
 REFERENCES = ("stationary", "random")
 
+# An update whose explained variance is within this of 0: the critic gave every state of the
+# episode the same value (then 1 - var(returns - c) / var(returns) is 0 up to rounding, ~1e-16).
+CONSTANT_VALUE_EV = 1e-9
+
+
+def learning_health(lines):
+    """How a learner's updates went (descriptive): the updates whose critic gave every state the
+    same value (its perception no longer responds to the taps, e.g. a layer of dead ReLUs; the
+    advantages are then the returns less a constant, a state-blind baseline), the first episode
+    from which every update was so, and the median approx KL, clip fraction, explained variance
+    and |correlation of the advantages with the step index| over all updates. None for a run
+    that does not learn."""
+    updates = [l for l in lines if "explained_variance" in l]
+    if not updates:
+        return None
+    constant = [abs(l["explained_variance"]) < CONSTANT_VALUE_EV for l in updates]
+    constant_from = None
+    for line, is_constant in zip(reversed(updates), reversed(constant)):
+        if not is_constant:
+            break
+        constant_from = line["episode"]
+
+    def median(key, f=float):
+        return float(np.median([f(l[key]) for l in updates]))
+
+    return {"updates": len(updates), "constant_value_updates": int(sum(constant)),
+            "constant_value_from_episode": constant_from,
+            "median_approx_kl": median("approx_kl"),
+            "median_clip_fraction": median("clip_fraction"),
+            "median_explained_variance": median("explained_variance"),
+            "median_abs_advantage_step_correlation": median("advantage_step_correlation", abs)}
+
 
 def drift(lines, first, last, metric):
     """Whether a reference's level depends on the flow time (descriptive): its endpoint over the
@@ -192,6 +227,7 @@ def campaign(out, first, last, metric="cd", references=None):
                      "actions_per_episode": len(lines[0]["actions"]),
                      key: endpoint(lines, first, last, metric),
                      f"per_action_{metric}": per_action(lines, first, last, metric),
+                     "learning": learning_health(lines),
                      "dir": os.path.dirname(log)})
         curves.setdefault(encoder, []).append([episode_value(l, metric)[0] for l in lines])
     by = by_encoder(runs, key)
@@ -301,8 +337,14 @@ def main():
     plot(curves, summary, args.figure or os.path.join(args.out, "campaign.png"))
     for r in summary["runs"]:
         cd = r[f"endpoint_{args.metric}"]
+        health = r["learning"]
+        constant = "" if not health or not health["constant_value_updates"] else (
+            f"; critic constant in {health['constant_value_updates']} of {health['updates']} "
+            f"updates (every one from episode {health['constant_value_from_episode']})"
+            if health["constant_value_from_episode"] else
+            f"; critic constant in {health['constant_value_updates']} of {health['updates']} updates")
         print(f"{r['encoder']:>10} seed {r['seed']}: {r['episodes']} episodes, endpoint "
-              f"{'-' if cd is None else f'{cd:.4f}'}")
+              f"{'-' if cd is None else f'{cd:.4f}'}{constant}")
     for name, t in summary["tests"].items():
         print(f"{name}: p = {t['p']}")
     print(f"wrote {path}")

@@ -24,16 +24,21 @@ def check(condition, message):
 
 def make_run(out, encoder, seed, episodes):
     """EPISODES episodes of 10 units, one action each, at a constant Cd: every pretrained run
-    below every baseline run (fully separated arms)."""
+    below every baseline run (fully separated arms). The learners log their updates; baseline
+    seed 0's critic gives every state the same value (explained variance 0) from episode 51."""
     folder = os.path.join(out, f"{encoder}-seed{seed}")
     os.makedirs(folder)
     cd, t = CD[encoder] + 0.01 * seed, 150.0
     with open(os.path.join(folder, "log.jsonl"), "w") as f:
         for k in range(1, episodes + 1):
             action = {"t_start": t, "t_end": t + 10, "reward_parts": {"drag": cd}}
-            f.write(json.dumps({"episode": k, "encoder": encoder, "seed": seed, "mean_cd": cd,
-                                "t_start": t, "t_end": t + 10, "wall_s": 80.0,
-                                "actions": [action]}) + "\n")
+            line = {"episode": k, "encoder": encoder, "seed": seed, "mean_cd": cd,
+                    "t_start": t, "t_end": t + 10, "wall_s": 80.0, "actions": [action]}
+            if encoder in ("pretrained", "baseline"):
+                dead = encoder == "baseline" and seed == 0 and k > 50
+                line.update(explained_variance=0.0 if dead else 0.3, approx_kl=0.01,
+                            clip_fraction=0.1, advantage_step_correlation=-0.2)
+            f.write(json.dumps(line) + "\n")
             t += 10
     with open(os.path.join(folder, "manifest.json"), "w") as f:
         json.dump({"config": {"episodes": 100}}, f)
@@ -87,8 +92,11 @@ with tempfile.TemporaryDirectory() as tmp:
     page = make_results_doc.Page()
     make_results_doc.rl_campaign_section(page)
     text = page.text()
-    check(text.count("\n| baseline |") == 5 and "pretrained_vs_baseline p = 0.00794" in text,
+    check(all(f"\n| baseline | {k} | 100 | {0.7 + 0.01 * k:g} |" in text for k in range(5)) and "pretrained_vs_baseline p = 0.00794" in text,
           f"the results section's table or test:\n{text}")
+    check("| baseline | 0 | 100 | 50 (every one from 51) | 0.01 | 0.1 | 0.15 | 0.2 |" in text and
+          "| pretrained | 0 | 100 | 0 | 0.01 | 0.1 | 0.3 | 0.2 |" in text,
+          f"the results section's table of the learners' updates:\n{text}")
     check("over episodes 1-20 (t 150-350): 0.65; over 81-100 (t 950-1150): 0.65, a drift of 0 "
           "with the flow time" in text, f"the results section's drift line:\n{text}")
 print("campaign analyse: OK")

@@ -111,4 +111,26 @@ with tempfile.TemporaryDirectory() as out:
     check(task["kind"] == "rl" and task["seeds"] == [0, 1, 2], f"task row {task}")
     check(abs(task["ratio"] - 0.6 / 0.35) < 1e-12, f"task ratio {task['ratio']}")
     check(task["ci95"] is None and task["p"] == p, f"task interval and p {task}")
-    print("rl_campaign: all checks passed")
+
+# learning_health on fabricated updates: episodes 1-2 with a critic that follows the returns,
+# 3-5 with one that gives every state the same value (EV 0 up to rounding), so 3 of 5 updates
+# are constant, every one from episode 3; then a run whose critic recovers at its last update.
+def update(episode, ev, kl, corr):
+    return {"episode": episode, "explained_variance": ev, "approx_kl": kl,
+            "clip_fraction": 2 * kl, "advantage_step_correlation": corr}
+
+
+lines = [update(1, 0.4, 0.01, -0.9), update(2, -0.2, 0.03, 0.5), update(3, 0.0, 0.02, 0.1),
+         update(4, -2.220446049250313e-16, 0.05, -0.3), update(5, 4.4e-16, 0.04, 0.2)]
+h = rl_campaign.learning_health(lines)
+check(h["updates"] == 5 and h["constant_value_updates"] == 3 and
+      h["constant_value_from_episode"] == 3, f"constant critic counted: {h}")
+check(abs(h["median_approx_kl"] - 0.03) < 1e-15 and abs(h["median_clip_fraction"] - 0.06) < 1e-15
+      and abs(h["median_abs_advantage_step_correlation"] - 0.3) < 1e-15 and
+      abs(h["median_explained_variance"]) < 1e-15, f"medians: {h}")
+h = rl_campaign.learning_health(lines + [update(6, 0.1, 0.01, 0.0)])
+check(h["constant_value_updates"] == 3 and h["constant_value_from_episode"] is None,
+      f"a critic that responds again at the last update: {h}")
+check(rl_campaign.learning_health([{"episode": 1, "mean_cd": 0.6}]) is None,
+      "a reference run has no updates")
+print("rl_campaign: all checks passed")

@@ -337,12 +337,11 @@ def main():
     plot(curves, summary, args.figure or os.path.join(args.out, "campaign.png"))
     for r in summary["runs"]:
         cd = r[f"endpoint_{args.metric}"]
-        health = r["learning"]
-        constant = "" if not health or not health["constant_value_updates"] else (
-            f"; critic constant in {health['constant_value_updates']} of {health['updates']} "
-            f"updates (every one from episode {health['constant_value_from_episode']})"
-            if health["constant_value_from_episode"] else
-            f"; critic constant in {health['constant_value_updates']} of {health['updates']} updates")
+        health, constant = r["learning"], ""
+        if health and health["constant_value_updates"]:
+            constant = (f"; critic constant in {health['constant_value_updates']} of "
+                        f"{health['updates']} updates, the last from episode "
+                        f"{health['constant_value_from_episode'] or '-'} on")
         print(f"{r['encoder']:>10} seed {r['seed']}: {r['episodes']} episodes, endpoint "
               f"{'-' if cd is None else f'{cd:.4f}'}{constant}")
     for name, t in summary["tests"].items():

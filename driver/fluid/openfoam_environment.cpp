@@ -25,8 +25,8 @@ fs::path stopFilePath(const fs::path& caseDir) { return caseDir / "commands" / "
 
 // The pause between two looks at the samples while an action runs. A look lists the samples
 // folder (a start folder per solver run, ~100 by the end of a campaign run) and opens the newest
-// file: every 2 ms, as until session 24, that cost each driver a quarter of a core, taken from
-// the solvers beside it (2 drivers and 2 solvers on 2 cores). The solver waits for the next
+// file: every 2 ms that cost each driver a quarter of a core, taken from the solvers beside it
+// (2 drivers and 2 solvers on 2 cores). The solver waits for the next
 // command after an action's last sample, so the pause only delays that command: <= 50 ms an
 // action, against the tens of wall seconds an action takes. The samples read are the same.
 constexpr std::chrono::milliseconds kSamplePollPause{50};

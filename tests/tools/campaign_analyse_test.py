@@ -92,7 +92,8 @@ with tempfile.TemporaryDirectory() as tmp:
     page = make_results_doc.Page()
     make_results_doc.rl_campaign_section(page)
     text = page.text()
-    check(all(f"\n| baseline | {k} | 100 | {0.7 + 0.01 * k:g} |" in text for k in range(5)) and "pretrained_vs_baseline p = 0.00794" in text,
+    check(all(f"\n| baseline | {k} | 100 | {0.7 + 0.01 * k:g} |" in text for k in range(5)) and
+          "pretrained_vs_baseline p = 0.00794" in text,
           f"the results section's table or test:\n{text}")
     check("| baseline | 0 | 100 | 50 (every one from 51) | 0.01 | 0.1 | 0.15 | 0.2 |" in text and
           "| pretrained | 0 | 100 | 0 | 0.01 | 0.1 | 0.3 | 0.2 |" in text,

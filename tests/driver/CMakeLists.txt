@@ -31,11 +31,16 @@ perceptfoam_warnings(validation_unit_tests)
 gtest_discover_tests(validation_unit_tests PROPERTIES LABELS driver)
 
 # driver rl on the synthetic environment (no solver): action mapping, PPO learning, resume.
+set(PERCEPTFOAM_LONG_RL_TEST RlSynthetic.PpoBeatsTheBestStateBlindPolicyAndTheNoUpdateControl)
 add_executable(driver_rl_tests rl_test.cpp rl_reward_test.cpp)
 target_link_libraries(driver_rl_tests PRIVATE driver_stages GTest::gtest_main)
 target_compile_definitions(driver_rl_tests PRIVATE PERCEPTFOAM_TEST_PYTHON="/usr/bin/python3"
   PERCEPTFOAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 perceptfoam_warnings(driver_rl_tests)
-# TIMEOUT: the PPO test trains 10 runs of the paper's 1,000 transitions: ~8 min on one core of
-# a 2.1 GHz Xeon with AVX-512, 16.5 min (992 s, in the whole suite at -j2) on a 2 GHz AVX2 EPYC.
-gtest_discover_tests(driver_rl_tests PROPERTIES LABELS driver TIMEOUT 2400 COST 400)
+gtest_discover_tests(driver_rl_tests TEST_FILTER "-${PERCEPTFOAM_LONG_RL_TEST}"
+                     TEST_LIST driver_rl_tests_short PROPERTIES LABELS driver TIMEOUT 600)
+# Label "long" (outside the default suite, README "Tests"): the PPO known-answer check trains 10
+# runs of the paper's 1,000 transitions, ~8 min on one core of a 2.1 GHz Xeon with AVX-512, 16.5
+# min (992 s, in the whole suite at -j2) on a 2 GHz AVX2 EPYC.
+gtest_discover_tests(driver_rl_tests TEST_FILTER "${PERCEPTFOAM_LONG_RL_TEST}"
+                     TEST_LIST driver_rl_tests_long PROPERTIES LABELS long TIMEOUT 2400 COST 1000)

@@ -30,9 +30,12 @@ set_tests_properties(cli.gen_case_rejects_out_of_range_field cli.gen_case_reject
                      PROPERTIES LABELS driver)
 
 # The validation suite (driver validate) on two 3-unit runs: the machinery, not the physics.
+# Label "long": shedding from the developed state against the long validation run (~2.5 min).
 perceptfoam_solver_test(validation_solver_tests validation_solver_test.cpp driver_stages)
-gtest_discover_tests(validation_solver_tests PROPERTIES LABELS solver TIMEOUT 600
-                     DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(validation_solver_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-Shedding.*"
+                     TEST_LIST validation_solver_tests_short PROPERTIES LABELS solver TIMEOUT 600)
+gtest_discover_tests(validation_solver_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "Shedding.*"
+                     TEST_LIST validation_solver_tests_long PROPERTIES LABELS long TIMEOUT 600)
 
 # The data pipeline on the real solver: `driver dataset --preset tiny` (five short sets, 2 jobs),
 # then `driver pretrain` and `driver perceive` on its files. One ctest test for the whole binary,
@@ -57,13 +60,19 @@ add_test(NAME solver.faults COMMAND fault_solver_tests)
 set_tests_properties(solver.faults PROPERTIES LABELS "solver;faults" TIMEOUT 1500 COST 300
                      FIXTURES_REQUIRED fault_table)
 
-# The two overset donor searches (solver.oversetMethod) give identical samples: a data-set case,
-# the single oscillating cylinder, fast moves, a coupled case and `mpirun -np 2` (a few minutes).
+# The two overset donor searches (solver.oversetMethod): the case files name the method (label
+# solver, seconds); they give identical samples on a data-set case, the single oscillating
+# cylinder, fast moves, a coupled case and `mpirun -np 2` (label "long", ~6 min).
 perceptfoam_solver_test(overset_method_tests overset_method_test.cpp driver_stages)
-gtest_discover_tests(overset_method_tests PROPERTIES LABELS solver TIMEOUT 900 COST 200
-                     DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(overset_method_tests DISCOVERY_TIMEOUT 60
+                     TEST_FILTER "OversetMethod.CaseFiles*" TEST_LIST overset_method_tests_short
+                     PROPERTIES LABELS solver TIMEOUT 600)
+gtest_discover_tests(overset_method_tests DISCOVERY_TIMEOUT 60
+                     TEST_FILTER "-OversetMethod.CaseFiles*" TEST_LIST overset_method_tests_long
+                     PROPERTIES LABELS long TIMEOUT 900)
 
-# tools/pipeline.sh, the README's first command, end to end (~3 min on one core).
+# tools/pipeline.sh, the README's first command, end to end (~6.5 min on one core of the EPYC;
+# COST: the longest of the default suite, so it starts first).
 add_test(NAME solver.pipeline
          COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/pipeline_test.sh ${CMAKE_BINARY_DIR})
-set_tests_properties(solver.pipeline PROPERTIES LABELS solver TIMEOUT 1200)
+set_tests_properties(solver.pipeline PROPERTIES LABELS solver TIMEOUT 1200 COST 1200)

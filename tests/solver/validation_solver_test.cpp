@@ -134,7 +134,7 @@ TEST(Validation, ShortSingleAndOscillatingCylinderRunsGiveATable) {
   EXPECT_TRUE(fs::exists(options.outDir / "cylinder100" / "6"));
 }
 
-// Shedding on the real solver, short enough for CI: from the committed developed flow of the
+// Shedding on the real solver in ~2.5 min (label long): from the committed developed flow of the
 // small single cylinder at Re 100 (data/states/small-cylinder100-t100.tar.xz, the t = 100 fields
 // of the validation case's config), about three periods, against the long validation run of the
 // same mesh (data/validation/small/cylinder100, 11 periods over t 75-150): t 101-124. Bands: St 1%,

@@ -39,8 +39,8 @@ target_compile_definitions(driver_rl_tests PRIVATE PERCEPTFOAM_TEST_PYTHON="/usr
 perceptfoam_warnings(driver_rl_tests)
 gtest_discover_tests(driver_rl_tests TEST_FILTER "-${PERCEPTFOAM_LONG_RL_TEST}"
                      TEST_LIST driver_rl_tests_short PROPERTIES LABELS driver TIMEOUT 600)
-# Label "long" (outside the default suite, README "Tests"): the PPO known-answer check trains 10
-# runs of the paper's 1,000 transitions, ~8 min on one core of a 2.1 GHz Xeon with AVX-512, 16.5
-# min (992 s, in the whole suite at -j2) on a 2 GHz AVX2 EPYC.
+# Label "long" (outside tools/test.sh's default suite, see README): the PPO known-answer check
+# trains 10 runs of the paper's 1,000 transitions, ~8 min on one core of a 2.1 GHz Xeon with
+# AVX-512, 16.5 min (992 s, in the whole suite at -j2) on a 2 GHz AVX2 EPYC.
 gtest_discover_tests(driver_rl_tests TEST_FILTER "${PERCEPTFOAM_LONG_RL_TEST}"
                      TEST_LIST driver_rl_tests_long PROPERTIES LABELS long TIMEOUT 2400 COST 1000)

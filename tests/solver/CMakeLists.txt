@@ -71,8 +71,9 @@ gtest_discover_tests(overset_method_tests DISCOVERY_TIMEOUT 60
                      TEST_FILTER "-OversetMethod.CaseFiles*" TEST_LIST overset_method_tests_long
                      PROPERTIES LABELS long TIMEOUT 900)
 
-# tools/pipeline.sh, the README's first command, end to end (~6.5 min on one core of the EPYC;
-# COST: the longest of the default suite, so it starts first).
+# tools/pipeline.sh, the README's first command, end to end (~5 min alone on the EPYC's 2 cores,
+# ~8 min inside the suite). No COST: ctest starts the tests that the fault_table fixture's cleanup
+# waits on before any other, whatever their cost.
 add_test(NAME solver.pipeline
          COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/pipeline_test.sh ${CMAKE_BINARY_DIR})
-set_tests_properties(solver.pipeline PROPERTIES LABELS solver TIMEOUT 1200 COST 1200)
+set_tests_properties(solver.pipeline PROPERTIES LABELS solver TIMEOUT 1200)

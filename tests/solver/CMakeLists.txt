@@ -37,13 +37,25 @@ gtest_discover_tests(validation_solver_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-
 gtest_discover_tests(validation_solver_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "Shedding.*"
                      TEST_LIST validation_solver_tests_long PROPERTIES LABELS long TIMEOUT 600)
 
-# The data pipeline on the real solver: `driver dataset --preset tiny` (five short sets, 2 jobs),
-# then `driver pretrain` and `driver perceive` on its files. One ctest test for the whole binary,
-# so the data sets (the minutes) are made once and shared by its gtest cases.
-perceptfoam_solver_test(dataset_e2e_tests dataset_e2e_test.cpp driver_stages)
-add_test(NAME solver.dataset_e2e COMMAND dataset_e2e_tests)
+# The tiny data sets on the real solver, made once for the suite (`driver dataset --preset tiny`:
+# five short sets, 2 solvers side by side, ~2-4 min) and shared through the ctest fixture
+# tiny_datasets: solver.dataset_e2e reads them, solver.pipeline's data step resumes from a copy.
+# ctest runs this test first whenever one that requires it is chosen (ctest -R pipeline too).
+set(PERCEPTFOAM_TINY_DATASETS "${CMAKE_BINARY_DIR}/solver-tests/tiny-datasets")
+add_test(NAME solver.tiny_datasets
+  COMMAND sh -c "rm -rf '${PERCEPTFOAM_TINY_DATASETS}' && '$<TARGET_FILE:driver>' dataset --preset tiny --set all --jobs 2 --out '${PERCEPTFOAM_TINY_DATASETS}'")
 # COST: the longest tests start first under ctest -j (a clean CI clone has no timing history).
-set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 900 COST 1000)
+set_tests_properties(solver.tiny_datasets PROPERTIES LABELS solver TIMEOUT 780 COST 1000
+                     FIXTURES_SETUP tiny_datasets)
+
+# The data pipeline on the real solver: the tiny sets' shapes and the obstacle's modes, then
+# `driver pretrain` and `driver perceive` on their files. One ctest test for the whole binary.
+perceptfoam_solver_test(dataset_e2e_tests dataset_e2e_test.cpp driver_stages)
+target_compile_definitions(dataset_e2e_tests PRIVATE
+                           PERCEPTFOAM_TINY_DATASETS="${PERCEPTFOAM_TINY_DATASETS}")
+add_test(NAME solver.dataset_e2e COMMAND dataset_e2e_tests)
+set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 600 COST 900
+                     FIXTURES_REQUIRED tiny_datasets)
 
 # driver rl --preset tiny on the real solver: a solver crash redone, a killed driver resumed,
 # both equal to the undisturbed run (a few minutes).
@@ -71,9 +83,12 @@ gtest_discover_tests(overset_method_tests DISCOVERY_TIMEOUT 60
                      TEST_FILTER "-OversetMethod.CaseFiles*" TEST_LIST overset_method_tests_long
                      PROPERTIES LABELS long TIMEOUT 900)
 
-# tools/pipeline.sh, the README's first command, end to end (~5 min alone on the EPYC's 2 cores,
-# ~8 min inside the suite). No COST: ctest starts the tests that the fault_table fixture's cleanup
-# waits on before any other, whatever their cost.
+# tools/pipeline.sh, the README's first command, end to end; its data step resumes from a copy of
+# the fixture's finished sets (what a rerun does), so the suite simulates them once. No COST:
+# ctest starts the tests that the fault_table fixture's cleanup waits on before any other,
+# whatever their cost.
 add_test(NAME solver.pipeline
-         COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/pipeline_test.sh ${CMAKE_BINARY_DIR})
-set_tests_properties(solver.pipeline PROPERTIES LABELS solver TIMEOUT 1200)
+         COMMAND bash ${PROJECT_SOURCE_DIR}/tests/tools/pipeline_test.sh ${CMAKE_BINARY_DIR}
+                 ${PERCEPTFOAM_TINY_DATASETS})
+set_tests_properties(solver.pipeline PROPERTIES LABELS solver TIMEOUT 1200
+                     FIXTURES_REQUIRED tiny_datasets)

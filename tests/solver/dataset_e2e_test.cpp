@@ -1,9 +1,9 @@
-// The data pipeline end to end on the real solver, as short as CI allows: `driver dataset --preset
-// tiny` (the five sets, two solvers side by side), then `driver pretrain` and `driver perceive` on
-// the files it wrote, all through the command line as a user runs them. The data sets are made
-// once for the suite (they take minutes); each test then reads them. What is checked is the
-// machinery and the properties each set promises (shapes, timing, the obstacle's motion, forces in
-// a physical band), not converged physics or a learning result.
+// The data pipeline end to end on the real solver, as short as CI allows: the five sets of
+// `driver dataset --preset tiny` (made once for the suite by ctest's fixture test
+// solver.tiny_datasets, as they take minutes), then `driver pretrain` and `driver perceive` on
+// those files, all through the command line as a user runs them. What is checked is the machinery
+// and the properties each set promises (shapes, timing, the obstacle's motion, forces in a
+// physical band), not converged physics or a learning result.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -77,30 +77,26 @@ class TinyDataSets : public ::testing::Test {
     dir_ = fs::path(PERCEPTFOAM_TEST_WORK_DIR) / "TinyDataSets";
     fs::remove_all(dir_);
     fs::create_directories(dir_);
-    const auto start = std::chrono::steady_clock::now();
-    made_ = runDriver({"dataset", "--preset", "tiny", "--set", "all", "--jobs", "2", "--out",
-                       (dir_ / "data").string()},
-                      dir_ / "dataset.log", 780);
-    std::cout << "driver dataset --preset tiny --jobs 2: "
-              << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()
-              << " wall-s" << std::endl;
   }
 
+  // A set of the fixture's folder (the driver's --out there).
   static std::string data(const std::string& set) {
-    return (dir_ / "data" / (set + ".h5")).string();
+    return (fs::path(PERCEPTFOAM_TINY_DATASETS) / (set + ".h5")).string();
   }
 
   void SetUp() override {
-    ASSERT_TRUE(made_.status.succeeded()) << "driver dataset " << made_.status.describe() << ":\n"
-                                          << made_.output;
+    for (const std::string& set : kSets) {
+      ASSERT_TRUE(fs::exists(data(set)))
+          << data(set) << " is missing: the sets are made by ctest's fixture test "
+          << "solver.tiny_datasets (ctest -R dataset_e2e runs it first), or by hand with "
+          << "driver dataset --preset tiny --set all --jobs 2 --out " << PERCEPTFOAM_TINY_DATASETS;
+    }
   }
 
-  static fs::path dir_;
-  static DriverRun made_;
+  static fs::path dir_;  // this suite's own outputs (pretraining, perception, bad input)
 };
 
 fs::path TinyDataSets::dir_;
-DriverRun TinyDataSets::made_;
 
 // Every set: the shapes the readers expect, one sample every 0.1 from just after the discarded
 // transient, finite values, the agent held on the centreline, forces in a physical band.
@@ -326,7 +322,7 @@ TEST_F(TinyDataSets, BadInputExitsNonZeroNamingTheFile) {
     EXPECT_NE(r.output.find(message), std::string::npos) << "expected \"" << message << "\" in:\n"
                                                          << r.output;
   };
-  const std::string missing = (dir_ / "data" / "test9.h5").string();
+  const std::string missing = (fs::path(PERCEPTFOAM_TINY_DATASETS) / "test9.h5").string();
   const fs::path out = dir_ / "bad";
   fs::remove_all(out);
 

@@ -2,11 +2,18 @@
 # tools/pipeline.sh, the README's first command, end to end on the real solver (the build is the
 # test suite's own; 6 synthetic episodes instead of 30): every step runs, every stage writes its
 # results, and the gallery holds the figures of every stage.
+#   pipeline_test.sh BUILD_DIR [DATASETS]
+# DATASETS: finished `driver dataset --preset tiny` output (the suite's fixture). Its copy is where
+# step 3 resumes from, as a rerun of pipeline.sh does: the sets are not simulated twice.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 run=$(mktemp -d)
 trap 'rm -rf "$run"' EXIT
 fail() { echo "FAIL: $*"; exit 1; }
+if [ -n "${2:-}" ]; then
+  [ -s "$2/train.h5" ] || fail "$2 holds no finished data sets (ctest's solver.tiny_datasets makes them)"
+  cp -a "$2" "$run/datasets"
+fi
 PERCEPTFOAM_BUILD_DIR="${1:?usage: pipeline_test.sh BUILD_DIR}" SKIP_BUILD=1 SYNTHETIC_EPISODES=6 \
   "$root/tools/pipeline.sh" "$run" > "$run.out" 2>&1 || { cat "$run.out"; fail "pipeline.sh failed"; }
 grep -q "pipeline: done" "$run.out" || fail "no closing line"

@@ -254,8 +254,10 @@ case "$action" in
     [ -f "$runs/log" ] && awk '/^rl_queue: started/ { failed = "" }
       /^rl_queue: .*not taken again/ { failed = failed "  failed: " $0 "\n" }
       END { printf "%s", failed }' "$runs/log"
-    # (not the means a driver prints over every run when it ends: a partial run's is not read)
-    [ -f "$runs/log" ] && grep -v "^rl: [a-z]*: mean Cd over the last" "$runs/log" | tail -n 2 | sed 's/^/  log: /'
+    # Blind until `analyse`: neither the means a driver prints over every run when it ends nor an
+    # episode's mean Cd (the endpoint's parts) is shown, only where each run stands.
+    [ -f "$runs/log" ] && grep -v "^rl: [a-z]*: mean Cd over the last" "$runs/log" | tail -n 2 |
+      sed -E 's/ mean Cd [^ ]+ std [^ ]+//; s/^/  log: /'
     ;;
   finish)
     # `stop` loses each rl driver's episode in progress (up to ~10 min of solver time on

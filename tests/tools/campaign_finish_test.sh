@@ -86,6 +86,11 @@ finish_at_boundary() {
   grep -q " finish$" "$runs/history.log" || fail "$campaign: history.log has no finish line"
   status_line=$("$tmp/tools/campaign.sh" status "$campaign" | sed -n 1p)
   [[ $status_line == *": stopped,"* ]] || fail "$campaign: status says '$status_line' after finish (pack would refuse)"
+  # Blind until analyse: the episodes' mean Cd that the drivers logged are not shown.
+  "$tmp/tools/campaign.sh" status "$campaign" | grep "log: rl \[" > "$tmp/status-log" ||
+    fail "$campaign: status shows no driver line"
+  grep -q "mean Cd" "$tmp/status-log" && fail "$campaign: status shows a mean Cd: $(cat "$tmp/status-log")"
+  true
 }
 
 # The queue: the two runs it starts first (the references only: random seeds 0 and 1, two runs

@@ -49,12 +49,12 @@ set_tests_properties(solver.tiny_datasets PROPERTIES LABELS solver TIMEOUT 780 C
                      FIXTURES_SETUP tiny_datasets)
 
 # The data pipeline on the real solver: the tiny sets' shapes and the obstacle's modes, then
-# `driver pretrain` and `driver perceive` on their files. One ctest test for the whole binary.
+# `driver pretrain` and `driver perceive` on their files (seconds). One ctest test for the binary.
 perceptfoam_solver_test(dataset_e2e_tests dataset_e2e_test.cpp driver_stages)
 target_compile_definitions(dataset_e2e_tests PRIVATE
                            PERCEPTFOAM_TINY_DATASETS="${PERCEPTFOAM_TINY_DATASETS}")
 add_test(NAME solver.dataset_e2e COMMAND dataset_e2e_tests)
-set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 600 COST 900
+set_tests_properties(solver.dataset_e2e PROPERTIES LABELS solver TIMEOUT 600
                      FIXTURES_REQUIRED tiny_datasets)
 
 # driver rl --preset tiny on the real solver: a solver crash redone, a killed driver resumed,

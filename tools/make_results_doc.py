@@ -595,9 +595,12 @@ def rl_campaign_section(page):
         return
     s = read_json(path)
     metric = s["endpoint"]["metric"]
-    rows = [[r["encoder"], r["seed"], r["episodes"], fmt(r[f"endpoint_{metric}"])]
-            for r in s["runs"]]
-    page.table(["encoder", "seed", "episodes", f"endpoint ({metric})"], rows, [rel(path)])
+    # Where each run ended up moving (descriptive): a learner that learned to hold the
+    # centreline reads near 0, like the stationary reference.
+    rows = [[r["encoder"], r["seed"], r["episodes"], fmt(r[f"endpoint_{metric}"]),
+             fmt(r.get("mean_abs_target_y"), 3)] for r in s["runs"]]
+    page.table(["encoder", "seed", "episodes", f"endpoint ({metric})",
+                "mean abs y' of the moves (D, descriptive)"], rows, [rel(path)])
     # How each learner's updates went (descriptive): a critic that gives every state the same
     # value leaves the policy a state-blind baseline, which a reader of the endpoints should know.
     health = [(r, r["learning"]) for r in s["runs"] if r.get("learning")]

@@ -26,17 +26,23 @@ The arm-vs-reference tests therefore also hold `difference` (mean endpoint - ref
 below a reference when the whole interval is (declared in session 22, before any endpoint of
 the campaign was computed).
 The summary holds `runs` (encoder, seed, episodes, actions_per_episode, endpoint_<metric>,
-per_action_<metric>), `references` (stationary_<metric>, random_<metric>; stationary_drift,
-descriptive: the stationary run's level over its first episodes, as many as the window holds,
-against the window, with their flow times, since the learners' windows fall at other flow
-times), `arms` (mean, std, n
-per encoder), `tests` (p, p_min; against a reference also difference, ci95), `task` (issue 26's row: see task_row) and `per_action`: secondary and
-descriptive, the mean of the reward part over the same actions with each action alike, which is
-what PPO optimises (an action's reward is its move's mean, whatever the move's duration), beside
-the time-weighted endpoint, which is what is scored.
+per_action_<metric>, mean_abs_target_y), `references` (stationary_<metric>, random_<metric>;
+stationary_drift, descriptive: the stationary run's level over its first episodes, as many as
+the window holds, against the window, with their flow times, since the learners' windows fall
+at other flow times), `arms` (mean, std, n per encoder), `tests` (p, p_min; pretrained vs
+baseline also difference, ci95; against a reference also difference, ci95), `task` (issue 26's
+row: see task_row) and `per_action`: secondary and descriptive, the mean of the reward part over
+the same actions with each action alike, which is what PPO optimises (an action's reward is its
+move's mean, whatever the move's duration), beside the time-weighted endpoint, which is what is
+scored.
 Each learner run also holds `learning` (learning_health: how its updates went, descriptive, not
 an endpoint; added in session 24 after baseline seed 0's logs showed a critic whose output no
 longer depended on the state, before any endpoint was computed).
+Two descriptive additions, made in session 31 after rl-paperSmall's endpoints had been read (so
+neither is a test fixed in advance): each run's `mean_abs_target_y`, how far from the centreline
+its moves went over the window (centreline_distance), and `ci95` on pretrained_vs_baseline, the
+Welch 95% t interval of the difference of the mean endpoints (welch_interval): the size of an
+effect the runs cannot exclude, beside the permutation p.
 """
 import argparse
 import glob
@@ -100,6 +106,20 @@ def per_action(lines, first, last, metric="cd"):
     return sum(values) / len(values)
 
 
+def centreline_distance(lines, first, last):
+    """Time-weighted mean |y'| of the moves' targets over episodes first..last (each target
+    weighted by its move's duration), in D: where a run ended up moving, 0 for one held on the
+    centreline. Descriptive; None without the window or without logged targets."""
+    chosen = window(lines, first, last)
+    if chosen is None:
+        return None
+    actions = [a for l in chosen for a in l["actions"]]
+    if not actions or any("y_target" not in a for a in actions):
+        return None
+    durations = [a["t_end"] - a["t_start"] for a in actions]
+    return sum(abs(a["y_target"]) * d for a, d in zip(actions, durations)) / sum(durations)
+
+
 def by_encoder(runs, key):
     """The runs' values of `key` per encoder, leaving out runs without one."""
     out = {}
@@ -121,6 +141,21 @@ def permutation_p(a, b):
                                     permutation_type="independent", alternative="two-sided",
                                     n_resamples=np.inf, vectorized=True)
     return float(result.pvalue)
+
+
+def welch_interval(a, b, level=0.95):
+    """The Welch t interval of mean(a) - mean(b) (unequal variances; Welch-Satterthwaite degrees
+    of freedom, scipy.stats.t), or None where it is undefined."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if len(a) < 2 or len(b) < 2:
+        return None
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    if va + vb == 0:
+        return None
+    dof = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
+    half = stats.t.ppf(0.5 + level / 2, dof) * math.sqrt(va + vb)
+    d = a.mean() - b.mean()
+    return [float(d - half), float(d + half)]
 
 
 def exact_p_floor(permutations):
@@ -227,6 +262,7 @@ def campaign(out, first, last, metric="cd", references=None):
                      "actions_per_episode": len(lines[0]["actions"]),
                      key: endpoint(lines, first, last, metric),
                      f"per_action_{metric}": per_action(lines, first, last, metric),
+                     "mean_abs_target_y": centreline_distance(lines, first, last),
                      "learning": learning_health(lines),
                      "dir": os.path.dirname(log)})
         curves.setdefault(encoder, []).append([episode_value(l, metric)[0] for l in lines])
@@ -241,7 +277,8 @@ def campaign(out, first, last, metric="cd", references=None):
             "p": permutation_p(by["pretrained"], by["baseline"]),
             "p_min": exact_p_floor(math.comb(len(by["pretrained"]) + len(by["baseline"]),
                                              len(by["pretrained"]))),
-            "difference": arms["pretrained"]["mean"] - arms["baseline"]["mean"]}
+            "difference": arms["pretrained"]["mean"] - arms["baseline"]["mean"],
+            "ci95": welch_interval(by["pretrained"], by["baseline"])}
     for arm in ("pretrained", "baseline"):
         if by.get(arm):
             tests[f"{arm}_vs_stationary"] = against_reference(by[arm], stationary)

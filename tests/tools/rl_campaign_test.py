@@ -2,8 +2,9 @@
 """tools/rl_campaign.py on fabricated logs whose answers are known by hand: the time-weighted
 endpoint, the exact permutation p of 5 against 5 fully separated runs (2 of the 252 splits are
 as extreme, so p = 2/252), the sign-flip p against a reference (2 of 2^5 flips), each test's
-smallest possible p, the difference from a reference with its t interval, and a run too short
-for the endpoint window."""
+smallest possible p, the difference from a reference with its t interval, the Welch interval of
+pretrained - baseline, the moves' distance from the centreline, and a run too short for the
+endpoint window."""
 import json
 import os
 import sys
@@ -13,19 +14,22 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tools"))
 import rl_campaign  # noqa: E402
 
 
-def write_run(out, encoder, seed, cds, durations, lift=None):
+def write_run(out, encoder, seed, cds, durations, lift=None, ys=None):
     """An episode k has mean Cd cds[k] and two actions (durations 1/4 and 3/4 of the episode's)
-    whose lift_std parts are lift[k] and 2 lift[k]: the episode's lift_std is 1.75 lift[k]."""
+    whose lift_std parts are lift[k] and 2 lift[k]: the episode's lift_std is 1.75 lift[k]. Its
+    moves go to ys[k] and -ys[k] (default 0.5), so it keeps |y'| = ys[k]."""
     folder = os.path.join(out, f"{encoder}-seed{seed}")
     os.makedirs(folder)
     t = 150.0
     lift = lift or [0.0] * len(cds)
+    ys = ys or [0.5] * len(cds)
     with open(os.path.join(folder, "log.jsonl"), "w") as f:
         for k, (cd, duration) in enumerate(zip(cds, durations), start=1):
             # The drag parts: cd - 0.1 and cd + 0.1, so an episode's per-action mean is cd.
-            actions = [{"t_start": t, "t_end": t + duration / 4,
+            actions = [{"t_start": t, "t_end": t + duration / 4, "y_target": ys[k - 1],
                         "reward_parts": {"lift_std": lift[k - 1], "drag": cd - 0.1}},
                        {"t_start": t + duration / 4, "t_end": t + duration,
+                        "y_target": -ys[k - 1],
                         "reward_parts": {"lift_std": 2 * lift[k - 1], "drag": cd + 0.1}}]
             line = {"episode": k, "encoder": encoder, "seed": seed, "mean_cd": cd,
                     "t_start": t, "t_end": t + duration, "actions": actions}
@@ -43,7 +47,7 @@ with tempfile.TemporaryDirectory() as out:
     # Episodes 1-2 outside the window, 3-4 inside: endpoint = (c3 d3 + c4 d4) / (d3 + d4).
     for seed in range(5):
         write_run(out, "pretrained", seed, [0.9, 0.9, 0.40 + 0.01 * seed, 0.50 + 0.01 * seed],
-                  [10, 10, 10, 30])
+                  [10, 10, 10, 30], ys=[0.5, 0.5, 0.1, 0.3])
         write_run(out, "baseline", seed, [0.9, 0.9, 0.60 + 0.01 * seed, 0.70 + 0.01 * seed],
                   [10, 10, 10, 30])
     write_run(out, "stationary", 0, [0.64, 0.64, 0.6, 0.6], [10, 10, 10, 10], [0.8] * 4)
@@ -60,8 +64,12 @@ with tempfile.TemporaryDirectory() as out:
     check(abs(summary["per_action"]["arms"]["baseline"] - (0.62 + 0.72) / 2) < 1e-12 and
           abs(summary["per_action"]["pretrained_vs_baseline_p"] - 2 / 252) < 1e-12,
           f"per-action summary {summary['per_action']}")
+    # Episodes 3 and 4 keep |y'| 0.1 for 10 units and 0.3 for 30: (0.1 10 + 0.3 30) / 40.
+    check(abs(pretrained0[0]["mean_abs_target_y"] - 0.25) < 1e-12,
+          f"distance from the centreline {pretrained0[0]['mean_abs_target_y']}")
     short = [r for r in summary["runs"] if r["encoder"] == "random" and r["seed"] == 1]
-    check(short[0]["endpoint_cd"] is None, "a run without the window has no endpoint")
+    check(short[0]["endpoint_cd"] is None and short[0]["mean_abs_target_y"] is None,
+          "a run without the window has no endpoint and no distance")
     check(abs(summary["references"]["stationary_cd"] - 0.6) < 1e-12, "stationary reference")
     check(abs(summary["references"]["random_cd"] - 0.96) < 1e-12, "random reference (one run)")
     # The stationary run's drift: episodes 1-2 (t 150-170) at 0.64 against the window's 0.6.
@@ -71,6 +79,12 @@ with tempfile.TemporaryDirectory() as out:
           abs(d["difference"] + 0.04) < 1e-12, f"stationary drift {d}")
     p = summary["tests"]["pretrained_vs_baseline"]["p"]
     check(abs(p - 2 / 252) < 1e-12, f"exact permutation p {p}, expected 2/252")
+    # Endpoints 0.475 + 0.01 s and 0.675 + 0.01 s: difference -0.2, each arm's variance
+    # 0.01^2 2.5, so the Welch standard error is 0.01 and its degrees of freedom 8.
+    ci = summary["tests"]["pretrained_vs_baseline"]["ci95"]
+    half = 2.306004135204166 * 0.01  # t(0.975, 8) * 0.01
+    check(abs(ci[0] - (-0.2 - half)) < 1e-9 and abs(ci[1] - (-0.2 + half)) < 1e-9,
+          f"Welch interval of pretrained - baseline {ci}")
     # Every pretrained endpoint lies below 0.6: 2 of the 32 sign patterns are as extreme.
     p = summary["tests"]["pretrained_vs_stationary"]["p"]
     check(abs(p - 2 / 32) < 1e-12, f"sign-flip p {p}, expected 2/32")

@@ -47,7 +47,9 @@
 #                    flow and frozen binaries; its references are rl-paperSmall's, re-scored
 #                    (tools/rl_campaign.py --metric lift_std --references runs/rl-paperSmall/out)
 #   rl-medium-calibration  the stationary and random references on the medium mesh, ~200 units
-#                    each (tools/plans/rl-medium-*.json), one core
+#                    each (tools/plans/rl-medium-*.json), one core; its 150-unit developed flow
+#                    cannot be stopped midway (driver rl makes it whole or starts it again), so
+#                    start it with an hour or more of the session left
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)

@@ -109,11 +109,13 @@ def per_action(lines, first, last, metric="cd"):
 def centreline_distance(lines, first, last):
     """Time-weighted mean |y'| of the moves' targets over episodes first..last (each target
     weighted by its move's duration), in D: where a run ended up moving, 0 for one held on the
-    centreline. Descriptive; None without the window."""
+    centreline. Descriptive; None without the window or without logged targets."""
     chosen = window(lines, first, last)
     if chosen is None:
         return None
     actions = [a for l in chosen for a in l["actions"]]
+    if not actions or any("y_target" not in a for a in actions):
+        return None
     durations = [a["t_end"] - a["t_start"] for a in actions]
     return sum(abs(a["y_target"]) * d for a, d in zip(actions, durations)) / sum(durations)
 

@@ -47,9 +47,10 @@
 #                    flow and frozen binaries; its references are rl-paperSmall's, re-scored
 #                    (tools/rl_campaign.py --metric lift_std --references runs/rl-paperSmall/out)
 #   rl-medium-calibration  the stationary and random references on the medium mesh, ~200 units
-#                    each (tools/plans/rl-medium-*.json), one core; its 150-unit developed flow
-#                    cannot be stopped midway (driver rl makes it whole or starts it again), so
-#                    start it with an hour or more of the session left
+#                    each (tools/plans/rl-medium-*.json), one after the other on one core, side by
+#                    side with WORKERS=2; its 150-unit developed flow cannot be stopped midway
+#                    (driver rl makes it whole or starts it again), so start it with an hour or
+#                    more of the session left
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -138,8 +139,16 @@ command_of() {
     rl-medium-calibration)
       # Issue 22 item 7: the small mesh's level against the medium one, the references only,
       # ~200 units each after a 150-unit developed flow (~550 units at ~25 s/unit: ~4 core-hours).
+      # On WORKERS=2 cores the two run side by side (each from the same developed flow; `finish`
+      # and `stop` find both drivers under the shell); on one, one after the other.
       rl="$bin/driver rl --preset paperSmall --out $runs/out --resume --no-plot"
-      echo "$rl --config $root/tools/plans/rl-medium-stationary.json --encoder stationary && $rl --config $root/tools/plans/rl-medium-random.json --encoder random" ;;
+      local stationary="$rl --config $root/tools/plans/rl-medium-stationary.json --encoder stationary"
+      local random="$rl --config $root/tools/plans/rl-medium-random.json --encoder random"
+      case "${WORKERS:-1}" in
+        1) echo "$stationary && $random" ;;
+        2) echo "$stationary & first=\$!; $random & second=\$!; wait \$first; a=\$?; wait \$second; b=\$?; exit \$((a | b))" ;;
+        *) echo "campaign: WORKERS=${WORKERS} (allowed for $1: 1, 2)" >&2; exit 2 ;;
+      esac ;;
     *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, tasks-paper, rl-paperSmall, rl-lift-paperSmall, rl-medium-calibration)" >&2; exit 2 ;;
   esac
 }

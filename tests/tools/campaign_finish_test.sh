@@ -2,7 +2,8 @@
 # `tools/campaign.sh finish` on stand-in drivers: each rl run is stopped right after its next
 # episode ends (not in the middle of one, as `stop` would) and nothing starts in its place, both
 # under the queue (tools/rl_queue.py: two runs of one arm, each stopped on its own episodes) and
-# under a shell (`A && B`); a campaign that is not an rl one is refused.
+# under a shell (`A && B`, and `A & B; wait` on two cores); a campaign that is not an rl one is
+# refused.
 set -euo pipefail
 repo="$(cd "$(dirname "$0")/../.." && pwd)"
 tmp=$(mktemp -d)
@@ -86,7 +87,9 @@ finish_at_boundary() {
   grep -q " finish$" "$runs/history.log" || fail "$campaign: history.log has no finish line"
   status_line=$("$tmp/tools/campaign.sh" status "$campaign" | sed -n 1p)
   [[ $status_line == *": stopped,"* ]] || fail "$campaign: status says '$status_line' after finish (pack would refuse)"
-  # Blind until analyse: the episodes' mean Cd that the drivers logged are not shown.
+  # Blind until analyse: the episodes' mean Cd that the drivers logged are not shown (the log's
+  # last line made an episode's, as a driver writes it, for two drivers may end it otherwise).
+  echo "rl [$1]: episode 99/100 mean Cd 0.5 std 0.1 t = 99 wall 0s" >> "$log"
   "$tmp/tools/campaign.sh" status "$campaign" | grep "log: rl \[" > "$tmp/status-log" ||
     fail "$campaign: status shows no driver line"
   grep -q "mean Cd" "$tmp/status-log" && fail "$campaign: status shows a mean Cd: $(cat "$tmp/status-log")"
@@ -100,6 +103,9 @@ ARMS=references finish_at_boundary rl-paperSmall "random seed 0" "random seed 1"
 # A shell of `stationary && random`: random never starts.
 finish_at_boundary rl-medium-calibration "stationary seed 0"
 grep -q "^rl \[random" "$log" && fail "rl-medium-calibration: random started after finish"
+# Side by side on two cores (a shell waiting on both): each stops after its own next episode.
+rm -f "$tmp/runs/rl-medium-calibration/"{log,history.log,pid}
+WORKERS=2 finish_at_boundary rl-medium-calibration "stationary seed 0" "random seed 0"
 
 # `stop` (at once, not at a boundary): the queue goes first, so no run starts in place of the
 # drivers it stops.

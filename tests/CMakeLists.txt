@@ -28,6 +28,14 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.pack_run_folder
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/pack_run_folder_test.sh)
   set_tests_properties(tools.pack_run_folder PROPERTIES LABELS driver)
+  # tools/rl_fork_state.py (a developed-flow state from where a run stopped) on a fabricated run.
+  add_test(NAME tools.rl_fork_state
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_fork_state_test.py)
+  set_tests_properties(tools.rl_fork_state PROPERTIES LABELS driver)
+  # tools/rl_gap.py (the diagnostics of the learners' gap to stationary) on fabricated logs.
+  add_test(NAME tools.rl_gap
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_gap_test.py)
+  set_tests_properties(tools.rl_gap PROPERTIES LABELS driver)
   # tools/rl_progress.py (an rl campaign's episodes and hours left) on fabricated logs.
   add_test(NAME tools.rl_progress
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_progress_test.py)

@@ -49,10 +49,13 @@ def read_episodes(run):
     return [(statistics.mean(u), max(w)) for _, (u, w) in sorted(by_episode.items())]
 
 
-def episodes_per_run(out):
-    """The campaign's episodes per run, from the config in any run's manifest."""
-    for manifest in sorted(out.glob("*-seed*/manifest.json")):
-        return json.loads(manifest.read_text())["config"]["episodes"]
+def episodes_per_run(out, encoder="*"):
+    """An arm's episodes per run, from the config in a manifest of its own runs (arms may differ:
+    rl-medium-calibration's stationary makes 20, its random 6), else of any run's (an arm not
+    started takes the campaign's)."""
+    for pattern in (f"{encoder}-seed*/manifest.json", "*-seed*/manifest.json"):
+        for manifest in sorted(out.glob(pattern)):
+            return json.loads(manifest.read_text())["config"]["episodes"]
     return None
 
 
@@ -141,7 +144,8 @@ def main():
     if args.window < 1:
         sys.exit(f"rl_progress: --window {args.window}: must be at least 1")
     per_run = episodes_per_run(args.out)
-    arms = [arm_progress(args.out, e, n, per_run, args.window) for e, n in parse_plan(args.plan)]
+    arms = [arm_progress(args.out, e, n, episodes_per_run(args.out, e), args.window)
+            for e, n in parse_plan(args.plan)]
     if args.unfinished:
         print(" ".join(a["encoder"] for a in arms if a["finished_runs"] < a["runs"]))
         return

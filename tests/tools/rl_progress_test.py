@@ -94,6 +94,17 @@ with tempfile.TemporaryDirectory() as out:
                              "--unfinished"], capture_output=True, text=True)
     check(result.stdout == "pretrained baseline\n", f"--unfinished: {result.stdout!r}")
 
+    # Arms of different lengths (rl-medium-calibration: stationary 20 episodes, random 6): each
+    # is measured against its own runs' manifests, not against the first manifest found.
+    with tempfile.TemporaryDirectory() as mixed:
+        write_run(mixed, "random", 0, [(30, 90)] * 2, episodes_per_run=6)
+        write_run(mixed, "stationary", 0, [(10, 30)] * 7, episodes_per_run=20)
+        arms, _ = progress(mixed, "stationary:1", "random:1", "baseline:1")
+        check(arms["stationary"]["finished_runs"] == 0 and
+              arms["stationary"]["episodes_left"] == 13, f"stationary of 20 {arms['stationary']}")
+        check(arms["random"]["episodes_left"] == 4, f"random of 6 {arms['random']}")
+        check(arms["baseline"]["episodes_left"] == 6, f"an arm not begun {arms['baseline']}")
+
     # A damaged line: the error names the file and the line.
     with open(os.path.join(out, "baseline-seed0", "log.jsonl"), "a") as f:
         f.write('{"episode": 3}\n')

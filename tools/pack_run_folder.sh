@@ -4,9 +4,11 @@
 # once): PACK_DIR/developed.tar.xz, PACK_DIR/<run>.tar.xz (checkpoints, logs, manifests, and of
 # each OpenFOAM case only what a restart from its saved state needs: dictionaries, mesh, command
 # file, the two latest time folders and 0), PACK_DIR/<run>.snapshots.tar.xz (the snapshot cases,
-# whole) and PACK_DIR/top.tar.xz (OUT's own files). Left out of the cases: earlier time folders,
-# the samples in postProcessing/ (the run's logs hold what it took from them; a restarted solver
-# writes new ones) and solver logs.
+# whole but for what tools/plot_flow.py derives from them) and PACK_DIR/top.tar.xz (OUT's own
+# files). Left out of the cases: earlier time folders, the samples in postProcessing/ (the run's
+# logs hold what it took from them; a restarted solver writes new ones) and solver logs; of the
+# snapshots, the fields and logs `postProcess` writes for the figures (C, Cx-Cz, vorticity,
+# log.postProcess.*: made again when plotted).
 #   tools/pack_run_folder.sh OUT_DIR PACK_DIR
 # Resume: for p in PACK_DIR/*.tar.xz; do tar -xJf "$p" -C PARENT_OF_OUT_DIR; done, then the same
 # driver rl command with --resume.
@@ -34,9 +36,25 @@ find "$dir" -path '*/snapshots' -prune -o -path '*/system/controlDict' -print |
     echo "$rel/postProcessing"
     (cd "$case_dir" && ls -d log.* 2>/dev/null || true) | sed "s|^|$rel/|"
   done > "$excludes"
+# The fields and logs postProcess adds to a snapshot (tools/plot_flow.py, at `campaign.sh
+# analyse`): as tar patterns, and as find tests for the folder times below.
+derived=('*/snapshots/*/log.postProcess.*' '*/snapshots/*/[0-9]*/C' '*/snapshots/*/[0-9]*/C[xyz]'
+  '*/snapshots/*/[0-9]*/vorticity')
+derived_tests=()
+for pattern in "${derived[@]}"; do derived_tests+=(! -path "$pattern"); done
+# A folder's time is set to that of its newest entry that is packed, so that what does not change
+# the packed files does not change the pack either: a run's lock taken and released (the
+# developed flow's folder at every start) or a snapshot plotted.
+find "$dir" -depth -type d | while read -r folder; do
+  newest=$(find "$folder" -mindepth 1 -maxdepth 1 ! -name '*.lock' "${derived_tests[@]}" \
+    -printf '%T@\n' | sort -n | tail -n 1)
+  [ -z "$newest" ] || touch -m -d "@$newest" "$folder"
+done
 # Same files, same bytes: sorted names, the files' own times, no owner names.
-archive() { tar -cJf "$1" -C "$parent" --sort=name --numeric-owner --exclude-from="$excludes" \
-  --exclude='*.lock' "${@:2}"; }
+archive() {
+  tar -cJf "$1" -C "$parent" --sort=name --numeric-owner --exclude-from="$excludes" \
+    --exclude='*.lock' "${derived[@]/#/--exclude=}" "${@:2}"
+}
 top=()
 for entry in "$dir"/*; do
   part=$(basename "$entry")

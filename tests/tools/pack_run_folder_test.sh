@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # tools/pack_run_folder.sh on a fabricated rl output folder: what a resume needs is kept (run
 # files, the two latest saved states of each case, 0, the mesh, commands, snapshots whole), the
-# rest left out (earlier states, samples, solver logs), and packing twice gives the same bytes.
+# rest left out (earlier states, samples, solver logs, the snapshots' postProcess output), and
+# packing twice gives the same bytes, also after a lock or postProcess output came and went.
 set -euo pipefail
 tool="$(cd "$(dirname "$0")/../.." && pwd)/tools/pack_run_folder.sh"
 tmp=$(mktemp -d)
@@ -30,6 +31,25 @@ for a in developed random-seed1 random-seed1.snapshots top; do
   [ -f "$tmp/p1/$a.tar.xz" ] || fail "no $a.tar.xz"
   cmp -s "$tmp/p1/$a.tar.xz" "$tmp/p2/$a.tar.xz" || fail "$a.tar.xz differs between two packs"
 done
+# What changes no packed file changes no pack: a start's lock taken and released in the
+# developed flow's folder, and analyse's postProcess fields and logs in a snapshot (folder times
+# moved on as they would be).
+snap="$out/random-seed1/snapshots/episode1"
+echo held > "$out/developed/.perceptfoam.lock"; rm "$out/developed/.perceptfoam.lock"
+for f in 152/C 152/Cx 152/Cy 152/Cz 152/vorticity log.postProcess.vorticity; do
+  echo d > "$snap/$f"
+done
+touch -d '2030-01-01' "$out/developed" "$snap" "$snap/152"
+"$tool" "$out" "$tmp/p3" > /dev/null || fail "pack failed"
+for a in developed random-seed1.snapshots; do
+  cmp -s "$tmp/p1/$a.tar.xz" "$tmp/p3/$a.tar.xz" ||
+    fail "$a.tar.xz changed with a lock or postProcess output"
+done
+# A packed file that changes does change its pack.
+echo '{"episode": 1}' > "$out/random-seed1/log.jsonl"
+"$tool" "$out" "$tmp/p4" > /dev/null || fail "pack failed"
+cmp -s "$tmp/p1/random-seed1.tar.xz" "$tmp/p4/random-seed1.tar.xz" &&
+  fail "a changed log.jsonl left its pack as it was"
 mkdir "$tmp/back"
 for p in "$tmp"/p1/*.tar.xz; do tar -xJf "$p" -C "$tmp/back"; done
 b="$tmp/back/out"
@@ -43,7 +63,9 @@ for kept in developed/developed.json developed/case/150/U developed/case/50/U de
 done
 for dropped in random-seed1/env0/152 random-seed1/env0/160 random-seed1/env0/postProcessing \
                random-seed1/env0/log.overPimpleDyMFoam developed/case/postProcessing \
-               random-seed1/.perceptfoam.lock; do
+               random-seed1/.perceptfoam.lock random-seed1/snapshots/episode1/152/vorticity \
+               random-seed1/snapshots/episode1/152/C \
+               random-seed1/snapshots/episode1/log.postProcess.vorticity; do
   [ ! -e "$b/$dropped" ] || fail "$dropped was packed"
 done
 echo "pack_run_folder: ok"

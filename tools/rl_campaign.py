@@ -242,6 +242,14 @@ def drift(lines, first, last, metric):
             "difference": b - a}
 
 
+def repository_path(path):
+    """PATH relative to the repository when it lies inside it: the summary is committed, and an
+    absolute path would name one machine's checkout."""
+    repository = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    full = os.path.abspath(path)
+    return os.path.relpath(full, repository) if full.startswith(repository + os.sep) else full
+
+
 def campaign(out, first, last, metric="cd", references=None):
     runs, curves = [], {}
     key = f"endpoint_{metric}"
@@ -296,7 +304,7 @@ def campaign(out, first, last, metric="cd", references=None):
                             "definition": f"time-weighted {METRICS[metric]} over these episodes"},
                "runs": [{k: v for k, v in r.items() if k != "dir"} for r in runs],
                "references": {f"stationary_{metric}": stationary, f"random_{metric}": random_cd,
-                              "from": references or out, "stationary_drift": drifts},
+                              "from": repository_path(references or out), "stationary_drift": drifts},
                "arms": arms, "tests": tests, "per_action": per_action_summary}
     return summary, curves
 

@@ -3,8 +3,8 @@
 endpoint, the exact permutation p of 5 against 5 fully separated runs (2 of the 252 splits are
 as extreme, so p = 2/252), the sign-flip p against a reference (2 of 2^5 flips), each test's
 smallest possible p, the difference from a reference with its t interval, the Welch interval of
-pretrained - baseline, the moves' distance from the centreline, and a run too short for the
-endpoint window."""
+pretrained - baseline, the moves' distance from the centreline, a run too short for the
+endpoint window, and the runs' folder named relative to the repository."""
 import json
 import os
 import sys
@@ -147,4 +147,12 @@ check(h["constant_value_updates"] == 3 and h["constant_value_from_episode"] is N
       f"a critic that responds again at the last update: {h}")
 check(rl_campaign.learning_health([{"episode": 1, "mean_cd": 0.6}]) is None,
       "a reference run has no updates")
+# The summary names its runs' folder relative to the repository when inside it (it is committed),
+# as given when outside.
+repository = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+check(rl_campaign.repository_path(os.path.join(repository, "runs", "x", "out")) ==
+      os.path.join("runs", "x", "out"), "a folder inside the repository")
+check(rl_campaign.repository_path("/elsewhere/out") == "/elsewhere/out", "a folder outside it")
+check(rl_campaign.repository_path(repository + "-other/out") == repository + "-other/out",
+      "a sibling folder whose name begins like the repository's")
 print("rl_campaign: all checks passed")

@@ -652,6 +652,58 @@ def rl_campaign_section(page):
             page.add(f"![{caption}](../{rel(figure)})")
 
 
+def rl_gap_section(page):
+    """Diagnostics of the learners' gap to the held agent (tools/rl_gap.py's data/rl/campaign/gap/;
+    descriptive, made after the endpoints were read)."""
+    path = DATA / "rl" / "campaign" / "gap" / "summary.json"
+    if not path.exists():
+        return
+    page.add("### Why the learners that hold the centreline end above the held agent",
+             "Diagnostics on the real solver, made after the endpoints were read (descriptive, one "
+             "run each; [rl.md](rl.md#the-gap-to-stationary)): the stationary arm from where a "
+             "learner stopped (`hold`), and state-blind random moves of at most posMax D "
+             "(`jitter`).")
+    rows = [[d["name"], d["encoder"], f"{d['t_start']:g}-{d['t_end']:g}", fmt(d["mean_cd"]),
+             fmt(d["mean_abs_target_y"], 3), f"{fmt(d['stationary_cd'])} ({d['stationary_over']})",
+             f"{d['difference']:+.4f}", " ".join(f"{e['mean_cd']:.3f}" for e in d["episodes"])]
+            for d in read_json(path)["diagnostics"]]
+    page.table(["run", "arm", "flow times", "mean Cd", "mean abs y' (D)", "stationary",
+                "difference", "per episode"], rows, [rel(path)])
+
+
+def rl_medium_section(page):
+    """Issue 22 item 7: the small mesh's references against the medium mesh's
+    (tools/rl_calibration.py's data/rl/medium/)."""
+    path = DATA / "rl" / "medium" / "summary.json"
+    if not path.exists():
+        return
+    s = read_json(path)
+    page.add("### The medium mesh's calibration of the references",
+             "The references on the medium mesh against the small mesh's runs of the same arm and "
+             "seed over the same episodes: the same moves at the same flow times "
+             "([rl.md](rl.md#the-medium-meshs-calibration)). The reading, fixed before: the small "
+             "mesh's levels stand for the medium's within 5% if both ratios lie in [0.95, 1.05].")
+    rows = []
+    for r in s["references"]:
+        d = r["cd"]["paired_difference"]
+        rows.append([r["arm"], r["episodes"], f"{r['t'][0]:g}-{r['t'][1]:g}",
+                     "yes" if r["same_moves"] else "no", fmt(r["cd"]["medium"]),
+                     fmt(r["cd"]["small"]), fmt(r["cd"]["ratio"], 3),
+                     f"{d['mean']:+.4f}" + ("" if d["ci95"] is None else
+                                            f" [{d['ci95'][0]:+.4f}, {d['ci95'][1]:+.4f}]"),
+                     f"{fmt(r['pressure']['medium'])} / {fmt(r['pressure']['small'])}"])
+    page.table(["arm", "episodes", "flow times", "same moves", "Cd medium", "Cd small", "ratio",
+                "paired difference per episode (descriptive)", "pressure Cd medium / small"],
+               rows, [rel(path)])
+    meshes = ", ".join(f"{mesh} {fmt(m['stationary_over_random'], 3)}"
+                       for mesh, m in s["meshes"].items())
+    page.add(f"Stationary / random: {meshes} (the paper: 0.37 / 0.57 = 0.65). Within 5%: "
+             f"{'yes' if s['within_5_percent'] else 'no'}.")
+    figure = path.parent / "calibration.png"
+    if figure.exists():
+        page.add(f"![each episode's mean Cd on both meshes](../{rel(figure)})")
+
+
 def tasks_section(page):
     """Issue 26: one perception, many tasks (tasks_summary.py's file, data/tasks/summary.json)."""
     path = DATA / "tasks" / "summary.json"
@@ -869,6 +921,8 @@ def make_page():
     perception_study_section(page)
     rl_section(page)
     rl_campaign_section(page)
+    rl_gap_section(page)
+    rl_medium_section(page)
     tasks_section(page)
     sensitivity_section(page)
     cost_section(page)

@@ -2,7 +2,7 @@
 """The small mesh's reference levels against the medium mesh's (issue 22 item 7; docs/rl.md,
 "The medium mesh's calibration"):
 
-    tools/rl_calibration.py MEDIUM_OUT SMALL_OUT [--json FILE]
+    tools/rl_calibration.py MEDIUM_OUT SMALL_OUT [--json FILE] [--figure FILE.png]
 
 MEDIUM_OUT holds the references run on the medium mesh (`tools/campaign.sh start
 rl-medium-calibration`: stationary-seed0 and random-seed0), SMALL_OUT the campaign's on the small
@@ -18,7 +18,8 @@ times (checked: `same_moves`). Per arm, fixed before the medium random run was r
   - the same for the pressure-only Cd (`pressure`);
 and per mesh the ratio stationary / random, the analogue of the paper's 0.37 / 0.57. The reading:
 the small mesh's levels stand for the medium's within 5% if both ratios medium / small lie in
-[0.95, 1.05].
+[0.95, 1.05]. --figure draws each episode's mean Cd on both meshes against flow time (Debian's
+python3-matplotlib).
 """
 import argparse
 import json
@@ -84,11 +85,31 @@ def compare(medium_out, small_out, arm):
     return row
 
 
+def plot(medium_out, small_out, rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, len(ARMS), figsize=(10, 3.6))
+    for ax, arm in zip(axes, ARMS):
+        n = rows[arm]["episodes"]
+        for out, mesh, style in ((medium_out, "medium", "o-"), (small_out, "small", "s--")):
+            lines = read_log(os.path.join(out, f"{arm}-seed0"))[:n]
+            ax.plot([(l["t_start"] + l["t_end"]) / 2 for l in lines], [l["mean_cd"] for l in lines],
+                    style, ms=4, label=f"{mesh} mesh: {rows[arm]['cd'][mesh]:.3f}")
+        ax.set_title(f"{arm} seed 0: the same moves on both meshes")
+        ax.set_xlabel("flow time (episode midpoint)")
+        ax.set_ylabel("episode mean Cd")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("medium_out")
     parser.add_argument("small_out")
     parser.add_argument("--json", help="write the comparison here")
+    parser.add_argument("--figure", help="draw the episodes of both meshes here (PNG)")
     args = parser.parse_args()
     rows = {arm: compare(args.medium_out, args.small_out, arm) for arm in ARMS}
     meshes = {mesh: {"stationary_over_random": rows["stationary"]["cd"][mesh] /
@@ -108,6 +129,8 @@ def main():
         print(f"{mesh}: stationary / random = {m['stationary_over_random']:.3f}")
     print("the small mesh's levels stand for the medium's within 5%: "
           + ("yes" if within else "no"))
+    if args.figure:
+        plot(args.medium_out, args.small_out, rows, args.figure)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"references": list(rows.values()), "meshes": meshes,

@@ -50,8 +50,11 @@ with tempfile.TemporaryDirectory() as tmp:
     write_run(medium, "random", [(10, 1.0, 0.7), (30, 1.2, 0.8)])
     write_run(small, "random", [(10, 1.0, 0.7), (30, 1.0, 0.7)])
 
-    result = run(medium, small, "--json", os.path.join(tmp, "c.json"))
+    figure = os.path.join(tmp, "c.png")
+    result = run(medium, small, "--json", os.path.join(tmp, "c.json"), "--figure", figure)
     check(result.returncode == 0, f"rl_calibration failed: {result.stderr}")
+    with open(figure, "rb") as f:
+        check(f.read(8) == b"\x89PNG\r\n\x1a\n", "--figure writes a PNG")
     with open(os.path.join(tmp, "c.json")) as f:
         c = json.load(f)
     rows = {r["arm"]: r for r in c["references"]}

@@ -45,7 +45,8 @@
 #                    fluctuation.json: 50 episodes x 10 actions), pretrained (the selected encoder)
 #                    and baseline, 3 seeds each, queued on WORKERS cores, from rl-paperSmall's developed
 #                    flow and frozen binaries; its references are rl-paperSmall's, re-scored
-#                    (tools/rl_campaign.py --metric lift_std --references runs/rl-paperSmall/out)
+#                    (tools/rl_campaign.py --metric lift_std --references data/rl/campaign/runs:
+#                    their committed logs, so a fresh checkout needs none of rl-paperSmall's packs)
 #   rl-medium-calibration  the stationary and random references on the medium mesh, ~200 units
 #                    each (tools/plans/rl-medium-*.json), one after the other on one core, side by
 #                    side with WORKERS=2; its 150-unit developed flow cannot be stopped midway
@@ -382,8 +383,10 @@ case "$action" in
     case "$name" in
       rl-paperSmall) dest="$root/data/rl/campaign" options=() references=() ;;
       rl-lift-paperSmall)
-        # Its references are rl-paperSmall's runs, re-scored under the task's metric.
-        dest="$root/data/rl/lift" references=("$root/runs/rl-paperSmall/out" "random:3 stationary:1")
+        # Its references are rl-paperSmall's runs, re-scored under the task's metric, read from
+        # their logs and manifests as `analyse rl-paperSmall` committed them (the same files as in
+        # its packs), so a fresh checkout analyses without unpacking rl-paperSmall.
+        dest="$root/data/rl/lift" references=("$root/data/rl/campaign/runs" "random:3 stationary:1")
         # Its endpoint: episodes 41-50, the last fifth of its 50 (docs/rl.md, fixed before the runs).
         options=(--first 41 --last 50 --metric lift_std --references "${references[0]}") ;;
       *) echo "campaign: analyse is for rl-paperSmall and rl-lift-paperSmall (a study: tools/perception_study.py analyse)" >&2; exit 2 ;;

@@ -2,7 +2,8 @@
 """`tools/campaign.sh analyse` on a fabricated rl-paperSmall campaign: refused while one run is an
 episode short (and nothing written), then, once every run is finished, the result in
 data/rl/campaign/ (summary.json with every run and the exact test, the figure, each run's logs),
-and the results doc's section made from it."""
+and the results doc's section made from it. Then rl-lift-paperSmall, in a checkout without
+rl-paperSmall's runs: its references re-scored from the logs data/rl/campaign/ holds."""
 import json
 import os
 import shutil
@@ -14,6 +15,7 @@ here = os.path.dirname(os.path.abspath(__file__))
 repo = os.path.join(here, "..", "..")
 PLAN = {"pretrained": 5, "baseline": 5, "random": 3, "stationary": 1}
 CD = {"pretrained": 0.6, "baseline": 0.7, "random": 0.9, "stationary": 0.65}
+LIFT_STD = {"pretrained": 0.3, "baseline": 0.4, "random": 0.8, "stationary": 0.5}
 
 
 def check(condition, message):
@@ -22,16 +24,17 @@ def check(condition, message):
         sys.exit(1)
 
 
-def make_run(out, encoder, seed, episodes):
+def make_run(out, encoder, seed, episodes, planned=100):
     """EPISODES episodes of 10 units, one action each, at a constant Cd: every pretrained run
     below every baseline run (fully separated arms). The learners log their updates; baseline
     seed 0's critic gives every state the same value (explained variance 0) from episode 51."""
     folder = os.path.join(out, f"{encoder}-seed{seed}")
     os.makedirs(folder)
-    cd, t = CD[encoder] + 0.01 * seed, 150.0
+    cd, lift_std, t = CD[encoder] + 0.01 * seed, LIFT_STD[encoder] + 0.01 * seed, 150.0
     with open(os.path.join(folder, "log.jsonl"), "w") as f:
         for k in range(1, episodes + 1):
-            action = {"t_start": t, "t_end": t + 10, "reward_parts": {"drag": cd}}
+            action = {"t_start": t, "t_end": t + 10,
+                      "reward_parts": {"drag": cd, "lift_std": lift_std}}
             line = {"episode": k, "encoder": encoder, "seed": seed, "mean_cd": cd,
                     "t_start": t, "t_end": t + 10, "wall_s": 80.0, "actions": [action]}
             if encoder in ("pretrained", "baseline"):
@@ -41,7 +44,7 @@ def make_run(out, encoder, seed, episodes):
             f.write(json.dumps(line) + "\n")
             t += 10
     with open(os.path.join(folder, "manifest.json"), "w") as f:
-        json.dump({"config": {"episodes": 100}}, f)
+        json.dump({"config": {"episodes": planned}}, f)
     with open(os.path.join(folder, "trajectory.jsonl"), "w") as f:
         for k in range(1, episodes + 1):
             t0 = 150.0 + 10 * (k - 1)
@@ -100,4 +103,29 @@ with tempfile.TemporaryDirectory() as tmp:
           f"the results section's table of the learners' updates:\n{text}")
     check("over episodes 1-20 (t 150-350): 0.65; over 81-100 (t 950-1150): 0.65, a drift of 0 "
           "with the flow time" in text, f"the results section's drift line:\n{text}")
+
+    # rl-lift-paperSmall: 3 seeds an arm of 50 episodes, analysed over episodes 41-50 under the
+    # lift std, with rl-paperSmall's runs gone (a fresh checkout): the references' lift std comes
+    # from data/rl/campaign/runs, which the analysis above wrote.
+    shutil.rmtree(os.path.join(tmp, "runs", "rl-paperSmall"))
+    lift_out = os.path.join(tmp, "runs", "rl-lift-paperSmall", "out")
+    for encoder in ("pretrained", "baseline"):
+        for seed in range(3):
+            make_run(lift_out, encoder, seed, 50, planned=50)
+    analyse[-1] = "rl-lift-paperSmall"
+    result = subprocess.run(analyse, capture_output=True, text=True)
+    check(result.returncode == 0,
+          f"analyse rl-lift-paperSmall failed: {result.stdout}{result.stderr}")
+    with open(os.path.join(tmp, "data", "rl", "lift", "summary.json")) as f:
+        lift = json.load(f)
+    refs = lift["references"]
+    check(refs["from"] == os.path.join("data", "rl", "campaign", "runs"),
+          f"references from {refs['from']}")
+    check(abs(refs["stationary_lift_std"] - 0.5) < 1e-12 and
+          abs(refs["random_lift_std"] - 0.81) < 1e-12, f"the references' lift std: {refs}")
+    learners = [r for r in lift["runs"] if r["encoder"] in ("pretrained", "baseline")]
+    check(len(learners) == 6 and all(r["episodes"] == 50 for r in learners),
+          f"lift runs: {learners}")
+    p = lift["tests"]["pretrained_vs_baseline"]["p"]
+    check(abs(p - 2 / 20) < 1e-12, f"lift pretrained vs baseline p = {p}, expected 2/20")
 print("campaign analyse: OK")

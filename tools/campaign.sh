@@ -29,10 +29,11 @@
 #                    h in {1, 10}, then fine-tuning 3 protocols x 3 label budgets x 5 seeds, 2 jobs;
 #                    `pack` keeps the study folder without the fine-tuned weights
 #   tasks-paper      issue 26's perception targets (tools/plans/tasks-paper.json) on data/paper/
-#                    with perception-paper's encoders, 2 jobs; packed as a study. It freezes its
-#                    own binaries: after 65b3546 the probe computes its hidden states once
-#                    (several times quicker); the full protocol is the same algorithm, though
-#                    not the same bits (65b3546 was built for AVX-512, HEAD for x86-64-v3)
+#                    with perception-paper's encoders, JOBS jobs (1 or 2, default 2); packed as a
+#                    study. It freezes its own binaries: after 65b3546 the probe computes its
+#                    hidden states once (several times quicker); the full protocol is the same
+#                    algorithm, though not the same bits (65b3546 was built for AVX-512, HEAD for
+#                    x86-64-v3)
 #   rl-paperSmall    driver rl --preset paperSmall: pretrained (WEIGHTS, default the encoder the
 #                    perception study selects, data/pretrained/paper-selected) and baseline,
 #                    5 seeds each, and the random (3 seeds) and stationary references over the
@@ -120,7 +121,9 @@ command_of() {
           { echo "campaign: perception-paper's pretraining h$h seed $seed is not finished" >&2; exit 1; }
       done; done
       local tool="/usr/bin/python3 $root/tools/perception_study.py"
-      echo "$tool plan $runs/study --plan $root/tools/plans/tasks-paper.json && $tool run $runs/study --driver $bin/driver --jobs 2" ;;
+      # JOBS=1 leaves the other core to a campaign beside it; `stop` and `start` change it.
+      case "${JOBS:-2}" in 1 | 2) ;; *) echo "campaign: JOBS=${JOBS} (allowed for $1: 1, 2)" >&2; exit 2 ;; esac
+      echo "$tool plan $runs/study --plan $root/tools/plans/tasks-paper.json && $tool run $runs/study --driver $bin/driver --jobs ${JOBS:-2}" ;;
     rl-paperSmall)
       # Every run of the arms ARMS names, on WORKERS cores, each core taking the next run as it
       # frees (tools/rl_queue.py, which says in what order). The learners take the selected

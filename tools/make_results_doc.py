@@ -584,14 +584,32 @@ def per_test_table(page, s, path, several):
 
 def rl_campaign_section(page):
     """Issue 22's campaign (rl_campaign.py's summary, committed as data/rl/campaign/)."""
-    path = DATA / "rl" / "campaign" / "summary.json"
-    page.add("## The drag-reduction campaign at the paper's budget",
-             "`driver rl --preset paperSmall`: pretrained and baseline x 5 seeds x 100 episodes x "
-             "10 actions with the stationary and random references over the same developed flow "
-             "(150 units); the endpoint is each run's time-weighted mean Cd over episodes "
-             "81-100, fixed before the runs ([rl.md](rl.md)).")
+    rl_campaign_table(
+        page, DATA / "rl" / "campaign" / "summary.json", "rl-paperSmall",
+        "## The drag-reduction campaign at the paper's budget",
+        "`driver rl --preset paperSmall`: pretrained and baseline x 5 seeds x 100 episodes x "
+        "10 actions with the stationary and random references over the same developed flow "
+        "(150 units); the endpoint is each run's time-weighted mean Cd over episodes "
+        "81-100, fixed before the runs ([rl.md](rl.md)).")
+
+
+def rl_lift_section(page):
+    """Issue 26's second RL task (rl_campaign.py's summary, committed as data/rl/lift/)."""
+    rl_campaign_table(
+        page, DATA / "rl" / "lift" / "summary.json", "rl-lift-paperSmall",
+        "## A second RL task: lift-fluctuation reduction",
+        "`driver rl --preset paperSmall` with `reward lift_fluctuation`: pretrained and "
+        "baseline x 3 seeds x 50 episodes x 10 actions from the same developed flow; the "
+        "endpoint is each run's time-weighted std of the agent's Cl over episodes 41-50, the "
+        "references are rl-paperSmall's stationary and random runs over the same episodes, "
+        "re-scored; fixed before the runs ([rl.md](rl.md), \"A second task\").")
+
+
+def rl_campaign_table(page, path, campaign, title, intro):
+    """An rl campaign's runs, learning health, references and tests (rl_campaign.py's summary)."""
+    page.add(title, intro)
     if not path.exists():
-        page.add("No result committed yet (the campaign `rl-paperSmall`, data/LEDGER.md).")
+        page.add(f"No result committed yet (the campaign `{campaign}`, data/LEDGER.md).")
         return
     s = read_json(path)
     metric = s["endpoint"]["metric"]
@@ -725,6 +743,9 @@ def tasks_section(page):
                 "seeds"], rows, [rel(path)] + sorted({t["source"] for t in s["tasks"]}))
     if not s["complete"]:
         page.add("Not every task has all its seeds yet: the rows above are partial.")
+    if not any(t["kind"] == "perception" for t in s["tasks"]):
+        page.add("The perception targets are not in yet (the campaign `tasks-paper`, "
+                 "data/LEDGER.md).")
 
 
 # ---- Drag reduction by PPO (docs/paper.md section 6) ----
@@ -923,6 +944,7 @@ def make_page():
     rl_campaign_section(page)
     rl_gap_section(page)
     rl_medium_section(page)
+    rl_lift_section(page)
     tasks_section(page)
     sensitivity_section(page)
     cost_section(page)

@@ -128,4 +128,15 @@ with tempfile.TemporaryDirectory() as tmp:
           f"lift runs: {learners}")
     p = lift["tests"]["pretrained_vs_baseline"]["p"]
     check(abs(p - 2 / 20) < 1e-12, f"lift pretrained vs baseline p = {p}, expected 2/20")
+
+    # Its results section: each run's endpoint under the lift std, the references, the test.
+    page = make_results_doc.Page()
+    make_results_doc.rl_lift_section(page)
+    text = page.text()
+    check("## A second RL task: lift-fluctuation reduction" in text and
+          all(f"\n| baseline | {k} | 50 | {LIFT_STD['baseline'] + 0.01 * k:g} |" in text
+              for k in range(3)) and
+          "References: stationary 0.5, random 0.81." in text and
+          "pretrained_vs_baseline p = 0.1 (smallest possible 0.1" in text,
+          f"the lift task's results section:\n{text}")
 print("campaign analyse: OK")

@@ -741,11 +741,11 @@ def tasks_section(page):
             for t in s["tasks"]]
     page.table(["task", "kind", "metric", "pretrained", "baseline", "ratio", "95% CI", "p",
                 "seeds"], rows, [rel(path)] + sorted({t["source"] for t in s["tasks"]}))
-    if not s["complete"]:
-        page.add("Not every task has all its seeds yet: the rows above are partial.")
     if not any(t["kind"] == "perception" for t in s["tasks"]):
         page.add("The perception targets are not in yet (the campaign `tasks-paper`, "
                  "data/LEDGER.md).")
+    elif not s["complete"]:
+        page.add("Not every task has all its seeds yet: the rows above are partial.")
 
 
 # ---- Drag reduction by PPO (docs/paper.md section 6) ----

@@ -8,7 +8,8 @@ studies (`perception_study.py analyse`: its summary's `tasks`) and the RL campai
 FILE (data/tasks/summary.json) holds `tasks`, each: `name`, `kind` (perception or rl), `metric`,
 `pretrained`, `baseline` (the arms' means), `ratio` (baseline / pretrained: above 1, pretraining
 helps, as every metric is an error or a cost), `ci95`, `p`, `seeds` and `source` (the file it
-came from), and `complete` (every source had every planned seed).
+came from), and `complete`: every source had every planned seed, and the table has both kinds
+(issue 26's claim is about perception and RL tasks; a file with one kind only is partial).
 """
 import argparse
 import json
@@ -50,13 +51,14 @@ def main():
         complete &= all(len(r["seeds"]) >= args.expect_rl_seeds for r in rows)
     if not tasks:
         sys.exit("tasks_summary: no --perception or --rl summary given")
+    complete &= bool(args.perception) and bool(args.rl)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"tasks": tasks, "complete": complete}, indent=1) + "\n")
     for t in tasks:
         ratio = "-" if t["ratio"] is None else f"{t['ratio']:.3f}"
         print(f"{t['kind']:>10}  {t['name']:<40} ratio {ratio}  seeds {len(t['seeds'])}")
-    print(f"wrote {out}")
+    print(f"wrote {out}" + ("" if complete else " (partial: a kind or a seed is missing)"))
     return 0
 
 

@@ -232,6 +232,15 @@ with tempfile.TemporaryDirectory() as tmp:
                   for g, t in zip(gathered["tasks"], tasks)),
           f"the gathered tasks are the study's rows, then the RL task: {gathered}")
     check(gathered["complete"] is False, "an RL task with 2 of 3 seeds leaves the table incomplete")
+    # The RL task alone, with its 3 seeds: every seed is in, yet no perception row is.
+    rl_summary.write_text(rl_summary.read_text().replace("[0, 1]", "[0, 1, 2]"))
+    for sources, complete in (([], False), (["--perception", str(out / "summary.json")], True)):
+        r = subprocess.run([sys.executable, str(root / "tools/tasks_summary.py"), *sources,
+                            "--rl", str(rl_summary), "--out", str(Path(tmp) / "tasks.json")],
+                           capture_output=True, text=True)
+        gathered = json.loads((Path(tmp) / "tasks.json").read_text())
+        check(r.returncode == 0 and gathered["complete"] is complete,
+              f"tasks_summary {sources}: complete {gathered['complete']}, expected {complete}")
 
     # The RL campaign's encoder: the horizon of lowest mean validation MSE (full, 100 units,
     # the first target), then its seed of lowest validation MSE; recomputed here from the runs.

@@ -663,6 +663,8 @@ def rl_campaign_table(page, path, campaign, title, intro):
         page.add(f"Also the {per_action['definition']}: {arms}; pretrained "
                  f"vs baseline p = {fmt(per_action['pretrained_vs_baseline_p'], 3)}.")
     for name, caption in (("campaign.png", "mean +- std per encoder against episode"),
+                          ("trajectories.png", "the agent's y and Cd over the first and last "
+                                               "episode (first seed of each learner)"),
                           ("snapshots.png", "vorticity and surface pressure early and late in "
                                             "training (first seed of each learner)")):
         figure = path.parent / name

@@ -193,7 +193,10 @@ def run(args):
     def stop(signum, frame):
         stopping.append(signum)
         for _, process, _ in running.values():
-            os.killpg(process.pid, signal.SIGTERM)
+            try:
+                os.killpg(process.pid, signal.SIGTERM)
+            except ProcessLookupError:  # the job ended, or `campaign.sh stop` signalled it too
+                pass
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)

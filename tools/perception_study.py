@@ -247,31 +247,34 @@ def run(args):
     return 1 if failed else 0
 
 
-def kind_of(job):
-    """A job's name without its seed (jobs of one kind take about the same time), and its label
-    budget (a fine-tuning job's time depends on it more than on the protocol)."""
+def kinds_of(job):
+    """The keys a job is timed by, nearest first: its name without its seed (jobs of one kind take
+    about the same time); the same without its target ("obstacle_cl: perceive full 250 units" ->
+    "perceive full 250 units": a target changes the labels, not the work); its label budget (a
+    fine-tuning job's time depends on it more than on the protocol)."""
     config = job["config"]
-    return (job["name"].rsplit(" seed ", 1)[0],
+    kind = job["name"].rsplit(" seed ", 1)[0]
+    return (kind, ("any target", kind.split(": ", 1)[-1]),
             (job["kind"], config.get("target"), config.get("labelUnits")))
 
 
 def estimate_left(jobs):
     """(jobs left, core-seconds they should take, how many of them were timed only by finished
-    jobs of the same label budget, how many not at all). A job left is timed by the mean wall time
-    of the finished jobs of its kind, else of its label budget's (other protocols)."""
-    by_kind, by_budget = {}, {}
+    jobs of another kind, how many not at all). A job left is timed by the mean wall time of the
+    finished jobs of its kind, else of its protocol and budget for another target, else of its
+    label budget's (other protocols)."""
+    walls_by = {}
     for j in jobs:
         if done(j["folder"]):
             seconds = json.loads((Path(j["folder"]) / "summary.json").read_text())["wallSeconds"]
-            kind, budget = kind_of(j)
-            by_kind.setdefault(kind, []).append(seconds)
-            by_budget.setdefault(budget, []).append(seconds)
+            for key in kinds_of(j):
+                walls_by.setdefault(key, []).append(seconds)
     left = [j for j in jobs if not done(j["folder"])]
     seconds, rough, untimed = 0.0, 0, 0
     for j in left:
-        kind, budget = kind_of(j)
-        walls = by_kind.get(kind) or by_budget.get(budget)
-        rough += kind not in by_kind and walls is not None
+        keys = [key for key in kinds_of(j) if key in walls_by]
+        walls = walls_by[keys[0]] if keys else None
+        rough += bool(keys) and keys[0] != kinds_of(j)[0]
         untimed += walls is None
         seconds += sum(walls) / len(walls) if walls else 0.0
     return len(left), seconds, rough, untimed
@@ -287,7 +290,7 @@ def status(args):
     left, seconds, rough, untimed = estimate_left(jobs)
     if left:
         print(f"  left: {left} jobs, ~{seconds / 3600:.1f} core-hours by the finished jobs of "
-              f"their kind ({rough} by their label budget's other protocols only"
+              f"their kind ({rough} by other targets' or protocols' only"
               + (f", {untimed} not timed" if untimed else "") + ")")
     for j in started:
         log = Path(j["folder"]) / "driver.log"

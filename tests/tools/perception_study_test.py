@@ -47,19 +47,23 @@ check(near(s["ci95"][0], math.exp(0.3 - half)) and near(s["ci95"][1], math.exp(0
 s = study.cell_statistics([1.0, 2.0, 3.0], [1.1, 1.8, 3.1])
 check(s["ci95"][0] < 1 < s["ci95"][1], f"no-effect interval {s['ci95']}")
 check(study.holm([0.01, 0.04, 0.03]) == [0.03, 0.06, 0.06], f"holm {study.holm([0.01, 0.04, 0.03])}")
-# What is left: a job is timed by the finished jobs of its kind, else of its label budget.
+# What is left: a job is timed by the finished jobs of its kind, else of its protocol and budget
+# for another target, else of its label budget.
 with tempfile.TemporaryDirectory() as tmp:
     names = ["perceive full 250 units seed 1", "perceive full 250 units seed 2",
              "perceive full 250 units seed 3", "perceive probe 250 units seed 1",
-             "perceive probe 1000 units seed 1"]
+             "perceive probe 1000 units seed 1", "lift: perceive full 250 units seed 1"]
     jobs = [{"name": n, "folder": Path(tmp) / str(i), "kind": "perceive",
-             "config": {"labelUnits": int(n.split()[2])}} for i, n in enumerate(names)]
+             "config": {"labelUnits": int(n.split()[-4]),
+                        "target": "lift" if n.startswith("lift") else None}}
+            for i, n in enumerate(names)]
     for job, wall in ((jobs[0], 100.0), (jobs[1], 300.0)):
         job["folder"].mkdir()
         (job["folder"] / "summary.json").write_text(json.dumps({"wallSeconds": wall}))
     estimate = study.estimate_left(jobs)
-    check(estimate == (3, 400.0, 1, 1), f"estimate_left {estimate}: 3 left, 200 s each for two, "
-                                        "one by its budget only, one untimed")
+    check(estimate == (4, 600.0, 2, 1), f"estimate_left {estimate}: 4 left, 200 s each for three, "
+                                        "one by its budget only, one by another target's, one "
+                                        "untimed")
 
 # ---- A tiny study on committed data ----
 driver = sys.argv[1]

@@ -39,18 +39,24 @@ class SameFolder : public ::testing::Test {
     return readText(out + "/loss.jsonl") == readText(dir_.file("reference/loss.jsonl")) &&
            readText(out + "/encoder.json") == readText(dir_.file("reference/encoder.json"));
   }
-  // Waits for `lock` to appear while `first` runs, then stops `first` (SIGSTOP). False if it
-  // ended (or 60 s passed) without ever taking the lock.
+  // Waits for `lock` to be written whole (its creator's line ends with a newline) while `first`
+  // runs, then stops `first` (SIGSTOP). False if it ended (or 60 s passed) without ever taking
+  // the lock. Only a whole lock: a driver killed between creating its lock and writing it leaves
+  // an empty file, which the next run refuses by name (not what these tests are about).
+  static bool lockWritten(const std::string& lock) {
+    const std::string text = fs::exists(lock) ? readText(lock) : std::string();
+    return !text.empty() && text.back() == '\n';
+  }
   static bool stopOnceLocked(const Launched& first, const std::string& lock) {
     const bool seen = waitUntil(
         [&] {
-          if (fs::exists(lock)) return true;
+          if (lockWritten(lock)) return true;
           siginfo_t info{};  // ended? (WNOWAIT: left for waitDriver to reap)
           return ::waitid(P_PID, id_t(first.pid), &info, WEXITED | WNOHANG | WNOWAIT) == 0 &&
                  info.si_pid == first.pid;
         },
         60);
-    if (!seen || !fs::exists(lock)) return false;
+    if (!seen || !lockWritten(lock)) return false;
     ::kill(first.pid, SIGSTOP);
     return true;
   }

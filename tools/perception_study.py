@@ -272,11 +272,13 @@ def estimate_left(jobs):
     left = [j for j in jobs if not done(j["folder"])]
     seconds, rough, untimed = 0.0, 0, 0
     for j in left:
-        keys = [key for key in kinds_of(j) if key in walls_by]
-        walls = walls_by[keys[0]] if keys else None
-        rough += bool(keys) and keys[0] != kinds_of(j)[0]
-        untimed += walls is None
-        seconds += sum(walls) / len(walls) if walls else 0.0
+        keys = kinds_of(j)
+        nearest = next((key for key in keys if key in walls_by), None)
+        if nearest is None:
+            untimed += 1
+            continue
+        rough += nearest != keys[0]
+        seconds += sum(walls_by[nearest]) / len(walls_by[nearest])
     return len(left), seconds, rough, untimed
 
 

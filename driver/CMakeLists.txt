@@ -67,6 +67,7 @@ add_library(driver_stages STATIC
   stages/rl.cpp
   stages/rl_run.cpp
   stages/rl_episode.cpp
+  stages/rl_reference.cpp
   stages/rl_reward.cpp
   stages/rl_task_environment.cpp
 )

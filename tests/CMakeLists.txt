@@ -36,6 +36,10 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.rl_gap
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_gap_test.py)
   set_tests_properties(tools.rl_gap PROPERTIES LABELS driver)
+  # tools/headroom.py (the headroom sweep's task metrics, selection and verdict) on fabricated runs.
+  add_test(NAME tools.headroom
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/headroom_test.py)
+  set_tests_properties(tools.headroom PROPERTIES LABELS driver)
   # tools/rl_calibration.py (the small mesh's reference levels against the medium mesh's).
   add_test(NAME tools.rl_calibration
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_calibration_test.py)

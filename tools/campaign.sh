@@ -53,6 +53,12 @@
 #                    side with WORKERS=2; its 150-unit developed flow cannot be stopped midway
 #                    (driver rl makes it whole or starts it again), so start it with an hour or
 #                    more of the session left
+#   headroom         the reference policies on two flows, each over the same flow times
+#                    (tools/headroom.py, tools/plans/headroom.json; docs/rl.md "Headroom"):
+#                    31 runs of ~160 units on WORKERS cores (default 2); the fixed flow starts
+#                    from rl-paperSmall's developed flow (from its pack in a fresh checkout);
+#                    `stop` loses at most one episode (two decisions) of each running setting;
+#                    `pack` keeps runs/headroom/out/<flow> (tools/pack_run_folder.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -153,7 +159,10 @@ command_of() {
         2) echo "$stationary & first=\$!; $random & second=\$!; wait \$first; a=\$?; wait \$second; b=\$?; exit \$((a | b))" ;;
         *) echo "campaign: WORKERS=${WORKERS} (allowed for $1: 1, 2)" >&2; exit 2 ;;
       esac ;;
-    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, tasks-paper, rl-paperSmall, rl-lift-paperSmall, rl-medium-calibration)" >&2; exit 2 ;;
+    headroom)
+      case "${WORKERS:-2}" in 1 | 2) ;; *) echo "campaign: WORKERS=${WORKERS} (allowed for $1: 1, 2)" >&2; exit 2 ;; esac
+      echo "/usr/bin/python3 $root/tools/headroom.py run $runs --driver $bin/driver --workers ${WORKERS:-2}" ;;
+    *) echo "campaign: unknown campaign '$1' (known: datasets-paper, perception-paper, tasks-paper, rl-paperSmall, rl-lift-paperSmall, rl-medium-calibration, headroom)" >&2; exit 2 ;;
   esac
 }
 # Freeze $build's driver and plugin (build/ unless PERCEPTFOAM_BUILD_DIR names another, as in
@@ -221,6 +230,27 @@ case "$action" in
         mkdir -p "$runs/datasets" && tar -xJf "$pack" -C "$runs/datasets"
       done
     fi
+    if [ "$name" = headroom ]; then
+      # Each flow's runs from their packs; the fixed flow's developed state is rl-paperSmall's.
+      for flow in fixed moving; do
+        if [ -d "$partial/$flow" ] && [ ! -d "$runs/out/$flow" ]; then
+          mkdir -p "$runs/out"
+          for pack in "$partial/$flow"/*.tar.xz; do
+            echo "campaign: unpacking $pack"
+            tar -xJf "$pack" -C "$runs/out"
+          done
+        fi
+      done
+      if [ ! -f "$runs/out/fixed/developed/developed.json" ]; then
+        mkdir -p "$runs/out/fixed"
+        if [ -f "$root/runs/rl-paperSmall/out/developed/developed.json" ]; then
+          cp -a "$root/runs/rl-paperSmall/out/developed" "$runs/out/fixed/"
+        else
+          tar -xJf "$root/data/partial/rl-paperSmall/developed.tar.xz" -C "$runs/out/fixed" --strip-components=1
+        fi
+        echo "campaign: took rl-paperSmall's developed flow for the fixed flow"
+      fi
+    fi
     if [ "$name" = rl-lift-paperSmall ]; then
       # The same developed flow and the same binaries as rl-paperSmall, whose references it uses.
       source_runs="$root/runs/rl-paperSmall" source_partial="$root/data/partial/rl-paperSmall"
@@ -258,6 +288,7 @@ case "$action" in
       echo "  $(basename "$c"): written t = $(latest_time "$c") of $(end_time "$c")"
     done
     [ -f "$runs/study/study.json" ] && /usr/bin/python3 tools/perception_study.py status "$runs/study" | sed 's/^/  /'
+    [ "$name" != headroom ] || /usr/bin/python3 tools/headroom.py status "$runs" | sed 's/^/  /'
     if [ "${name#rl-}" != "$name" ] && [ -d "$runs/out" ]; then
       since=()
       [ -f "$runs/progress-start.json" ] && since=(--since "$runs/progress-start.json" --cores "${WORKERS:-2}")
@@ -366,6 +397,12 @@ case "$action" in
     if [ "${name#rl-}" != "$name" ]; then
       # Run folders whole (checkpoints, logs, snapshots), each case's two latest states.
       tools/pack_run_folder.sh "$runs/out" "$partial"
+      exit 0
+    fi
+    if [ "$name" = headroom ]; then
+      for flow in fixed moving; do
+        [ ! -d "$runs/out/$flow" ] || tools/pack_run_folder.sh "$runs/out/$flow" "$partial/$flow"
+      done
       exit 0
     fi
     for c in $(cases_of); do

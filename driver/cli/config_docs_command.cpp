@@ -24,12 +24,13 @@ std::string configReference() {
       caseConfigSchema().markdownTable() + "\n";
   doc += "## pretrain (`--config`)\n\n" + pretrainConfigSchema().markdownTable() + "\n";
   doc += "## perceive (`--config`)\n\n" + perceiveConfigSchema().markdownTable() + "\n";
+  const RlConfig paperSmall = rlPreset("paperSmall");
   doc +=
       "## rl (`--config`, over the `--preset`)\n\n"
       "Defaults are the paper's numbers (presets `paper` and `paperSmall`); `reduced` and `tiny` "
-      "change some of them (`driver rl --preset P --help-config` is not preset-aware: see "
-      "`rlPreset` in driver/stages/rl_config.cpp).\n\n" +
-      rlConfigSchema().markdownTable() + "\n";
+      "change some of them: `driver rl --preset P --help-config` lists every field with the "
+      "defaults of preset P.\n\n" +
+      rlConfigSchema().markdownTable(paperSmall) + "\n";
   doc += "## The executor (`--executor FILE`, docs/cluster.md)\n\n" +
          executorConfigSchema().markdownTable();
   return doc;

@@ -29,8 +29,10 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
       ->check(CLI::ExistingFile);
   command
       ->add_option("--encoder", options->run.encoders,
-                   "pretrained, baseline, random (uniform random actions) and/or stationary "
-                   "(held on the centreline): the last two are references; default pretrained")
+                   "pretrained, baseline, or the references random (uniform random actions), "
+                   "stationary (held on the centreline), static, periodic, phaseLocked, follower, "
+                   "perceptionFollower (their settings: the config's `reference`); default "
+                   "pretrained")
       ->expected(1, -1);
   command->add_option("--weights", options->run.weights,
                       "Encoder weights of `driver pretrain` (RUN/encoder.json)");
@@ -39,6 +41,9 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
   command->add_option("--seed", options->run.seed, "First seed (overrides config)");
   command->add_option("--repeats", options->run.repeats, "Runs per encoder, seeds seed, seed+1, ..")
       ->check(CLI::Range(1, 1000));
+  command->add_option("--run-name", options->run.runName,
+                      "The run's folder OUT/NAME instead of OUT/ENCODER-seedS (one encoder): "
+                      "settings of a reference side by side over one developed flow");
   command
       ->add_option("--envs", options->run.envs,
                    "Environments side by side per run (one serial solver per core); their "
@@ -58,10 +63,14 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
                       "Testing aid: stop after this episode as if killed");
   command->add_flag("--no-plot", options->noPlot, "Do not make the figures");
   command->add_flag("--help-config", options->helpConfig,
-                    "Print every config field with its default and allowed range");
+                    "Print every config field with its default under --preset and allowed range");
   command->callback([options, command, commandLine]() {
     if (options->helpConfig) {
-      std::cout << rlConfigSchema().helpText();
+      // The defaults shown are the preset's (--preset), so a user sees what it sets.
+      const RlConfig defaults = rlPreset(options->run.preset);
+      std::cout << "Config fields of driver rl, with the defaults of --preset "
+                << options->run.preset << ":\n"
+                << rlConfigSchema().helpText(defaults);
       return;
     }
     options->run.seedGiven = command->count("--seed") > 0;

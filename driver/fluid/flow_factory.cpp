@@ -1,5 +1,6 @@
 #include "driver/fluid/flow_factory.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "driver/core/numbers.hpp"
@@ -7,12 +8,43 @@
 #include "driver/fluid/case_writer.hpp"
 #include "driver/fluid/openfoam_environment.hpp"
 #include "driver/fluid/synthetic_environment.hpp"
+#include "driver/fluid/trajectory.hpp"
 
 namespace perceptfoam {
 namespace fs = std::filesystem;
 
+namespace {
+
+// The case config of the flow a spec names, without its agent: mesh, Re, the obstacle's motion.
+CaseConfig flowCaseConfig(const FlowSpec& spec) {
+  CaseConfig c;
+  c.preset = spec.mesh;
+  c.Re = spec.Re;
+  c.endTime = 1e7;        // the driver, not endTime, ends the run
+  c.writeInterval = 1e7;  // states are written when the driver asks (writeAndStop)
+  if (spec.obstacleMode != "fixed") {
+    c.obstacle.mode = spec.obstacleMode;
+    c.obstacle.seed = spec.obstacleSeed;
+    // A moving obstacle's commands are written up to obstacleUntil, where its case ends.
+    c.endTime = spec.obstacleUntil;
+    c.writeInterval = spec.obstacleUntil;
+  }
+  return c;
+}
+
+}  // namespace
+
+std::function<double(double)> FlowFactory::obstaclePosition() const {
+  const auto trajectory =
+      std::make_shared<HalfCosineTrajectory>(obstacleCommands(flowCaseConfig(spec_)), 0.0);
+  return [trajectory](double t) { return trajectory->position(std::max(0.0, t)); };
+}
+
 std::unique_ptr<FluidEnvironment> FlowFactory::make(const fs::path& dir) const {
-  if (spec_.environment == "synthetic") return std::make_unique<SyntheticEnvironment>(dir);
+  if (spec_.environment == "synthetic") {
+    if (spec_.obstacleMode == "fixed") return std::make_unique<SyntheticEnvironment>(dir);
+    return std::make_unique<SyntheticEnvironment>(dir, 200, 0.1, obstaclePosition());
+  }
   SolverRunOptions solver;
   solver.stallTimeout = spec_.stallTimeout;
   solver.executor = spec_.executor;
@@ -24,11 +56,7 @@ std::unique_ptr<FluidEnvironment> FlowFactory::make(const fs::path& dir) const {
 void FlowFactory::writeDevelopingCase(const fs::path& dir) const {
   if (spec_.environment != "openfoam") return;
   fs::remove_all(dir);  // an unfinished attempt
-  CaseConfig c;
-  c.preset = spec_.mesh;
-  c.Re = spec_.Re;
-  c.endTime = 1e7;        // the driver, not endTime, ends the run
-  c.writeInterval = 1e7;  // states are written when the driver asks (writeAndStop)
+  CaseConfig c = flowCaseConfig(spec_);
   c.agent.waitForCommands = true;
   writeCase(c, dir, defaultCaseWriterOptions());
 }

@@ -5,7 +5,9 @@
 // the environment interface, never a case writer or OpenFOAM's folder layout.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -18,6 +20,12 @@ struct FlowSpec {
   std::string environment = "openfoam";  // openfoam (the real solver) | synthetic (a model wake)
   std::string mesh = "small";            // mesh preset of the case
   double Re = 100;
+  // The obstacle: fixed on the centreline (with the start-up kick that starts the shedding), or
+  // a random chain of moves as in the data sets (targets in [-1, 1], speeds 0.2-0.4, seed
+  // obstacleSeed), written up to obstacleUntil (then held).
+  std::string obstacleMode = "fixed";
+  std::uint64_t obstacleSeed = 1;
+  double obstacleUntil = 20000;
   double stallTimeout = 600;  // wall seconds without a new sample before a solver counts as hung
   ExecutorConfig executor;    // where the solvers run
 };
@@ -42,6 +50,9 @@ class FlowFactory {
   // and that time folder), for figures. Nothing for the synthetic environment.
   void snapshot(const std::filesystem::path& from, const std::filesystem::path& to,
                 double time) const;
+
+  // The obstacle's y at any time: the trajectory the cases of this spec are written with.
+  std::function<double(double)> obstaclePosition() const;
 
   const FlowSpec& spec() const { return spec_; }
 

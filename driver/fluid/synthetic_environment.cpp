@@ -23,8 +23,12 @@ double hashNoise(long index, int tap) {
 
 }  // namespace
 
-SyntheticEnvironment::SyntheticEnvironment(fs::path dir, int taps, double sampleInterval)
-    : dir_(std::move(dir)), taps_(taps), interval_(sampleInterval) {}
+SyntheticEnvironment::SyntheticEnvironment(fs::path dir, int taps, double sampleInterval,
+                                           std::function<double(double)> obstacle)
+    : dir_(std::move(dir)),
+      taps_(taps),
+      interval_(sampleInterval),
+      obstacle_(std::move(obstacle)) {}
 
 double SyntheticEnvironment::expectedDrag(double yTarget, double speed, double phase) {
   const double bestDistance = 0.65 + 0.25 * std::cos(phase);
@@ -40,11 +44,17 @@ Sample SyntheticEnvironment::sampleAt(long index, double y, double cd) const {
   // Lift that grows off the centreline and swings with the wake: held at y = 0 it is steady.
   s.agentCl = 0.8 * y * std::sin(wakePhase(s.time));
   s.obstacleCd = 1.3;
+  const double late = obstacle_ ? obstacle_(s.time - kObstacleLag) : 0.0;
+  if (obstacle_) {
+    s.obstacleY = obstacle_(s.time);
+    s.agentCd = 0.35 + 0.5 * (y - late) * (y - late) + 0.02 * std::sin(2 * s.time);
+  }
   s.p.resize(static_cast<size_t>(taps_));
   for (int i = 0; i < taps_; ++i) {
     const double theta = 2 * M_PI * i / taps_;
     s.p[size_t(i)] = 0.6 * std::cos(theta) + 0.3 * y * std::sin(theta) +
                      0.2 * std::sin(2 * theta - wakePhase(s.time)) + 0.02 * hashNoise(index, i);
+    if (obstacle_) s.p[size_t(i)] += 0.2 * late * std::sin(3 * theta);
   }
   return s;
 }

@@ -13,11 +13,16 @@
 //   p_i(t) = 0.6 cos(theta_i) + 0.3 y(t) sin(theta_i) + 0.2 sin(2 theta_i - phi(t)) + noise,
 // with noise a hash of (sample index, tap), so the same time always gives the same sample. The
 // agent's lift Cl = 0.8 y sin(phi(t)) is steady only on the centreline.
+// With a moving obstacle (a trajectory y_o(t) given), the wake carries its position 5 units late
+// and the drag is the agent's distance to it: Cd = 0.35 + 0.5 (y(t) - y_o(t - 5))^2 + 0.02
+// sin(2 t) per sample, and p_i gains 0.2 y_o(t - 5) sin(3 theta_i); the best policy follows the
+// obstacle with a lag of 5 (the follower's known answer). Samples carry y_o(t) as obstacleY.
 // Moves are recorded in DIR/commands/agent.txt (the OpenFOAM case's format), which makes states
 // restorable from another process, like the real environment.
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <memory>
 
 #include "driver/core/command_file.hpp"
@@ -28,7 +33,8 @@ namespace perceptfoam {
 class SyntheticEnvironment : public FluidEnvironment {
  public:
   explicit SyntheticEnvironment(std::filesystem::path dir, int taps = 200,
-                                double sampleInterval = 0.1);
+                                double sampleInterval = 0.1,
+                                std::function<double(double)> obstacle = {});
 
   std::vector<Sample> reset() override;
   std::vector<Sample> step(const AgentMove& move) override;
@@ -42,12 +48,15 @@ class SyntheticEnvironment : public FluidEnvironment {
   static double expectedDrag(double yTarget, double speed, double phase);
   // The wake's phase phi(t).
   static double wakePhase(double time) { return 1.3 * time; }
+  // The lag with which a moving obstacle's position reaches the agent.
+  static constexpr double kObstacleLag = 5.0;
 
  private:
   Sample sampleAt(long index, double y, double cd) const;
   std::filesystem::path dir_;
   int taps_;
   double interval_;
+  std::function<double(double)> obstacle_;  // empty: the obstacle is fixed at y = 0
   std::unique_ptr<CommandFileWriter> commands_;
   double time_ = 0, agentY_ = 0;
 };

@@ -10,6 +10,7 @@
 #include "driver/core/run_files.hpp"
 #include "driver/core/run_lock.hpp"
 #include "driver/stages/rl_run.hpp"
+#include "driver/stages/rl_task_environment.hpp"
 
 namespace perceptfoam {
 namespace fs = std::filesystem;
@@ -18,11 +19,17 @@ using json = nlohmann::json;
 namespace {
 
 json developedKey(const RlConfig& c, const std::string& environment) {
-  return {{"environment", environment},
-          {"mesh", c.mesh},
-          {"Re", c.Re},
-          {"developTime", c.developTime},
-          {"window", c.window}};
+  json key = {{"environment", environment},
+              {"mesh", c.mesh},
+              {"Re", c.Re},
+              {"developTime", c.developTime},
+              {"window", c.window}};
+  if (c.obstacleMode != "fixed") {  // the fixed obstacle's key is as before it could move
+    key["obstacleMode"] = c.obstacleMode;
+    key["obstacleSeed"] = c.obstacleSeed;
+    key["obstacleUntil"] = c.obstacleUntil;
+  }
+  return key;
 }
 
 }  // namespace
@@ -84,9 +91,16 @@ RlResult runRl(const RlOptions& options) {
   std::vector<std::string> encoders = options.encoders;
   if (encoders.empty()) encoders = {"pretrained"};
   for (const std::string& e : encoders) {
-    if (e != "pretrained" && e != "baseline" && e != "random" && e != "stationary")
-      throw ConfigError("rl: --encoder must be pretrained, baseline, random or stationary, not '" +
-                        e + "'");
+    if (e != "pretrained" && e != "baseline" && !isReferencePolicy(e)) {
+      std::string allowed = "pretrained, baseline";
+      for (const std::string& name : referencePolicyNames()) allowed += ", " + name;
+      throw ConfigError("rl: --encoder must be one of " + allowed + ", not '" + e + "'");
+    }
+    // A reference's settings are checked before any flow is made (a perceptionFollower's
+    // weights file: that it exists and fits the flow's taps).
+    if (isMovePolicy(e))
+      makeReferencePolicy(
+          e, config.reference, [](double) { return 0.0; }, RlTaskEnvironment::taps());
     if (e == "pretrained" && options.weights.empty())
       throw ConfigError(
           "rl: --encoder pretrained needs --weights FILE (the encoder.json of "
@@ -96,6 +110,14 @@ RlResult runRl(const RlOptions& options) {
     throw ConfigError("rl: --weights " + options.weights + ": no such file");
   if (options.envs < 1 || options.repeats < 1)
     throw ConfigError("rl: --envs and --repeats must be at least 1");
+  if (!options.runName.empty()) {
+    if (encoders.size() != 1 || options.repeats != 1)
+      throw ConfigError("rl: --run-name names one run: give one --encoder and no --repeats");
+    if (options.runName == "developed" || options.runName.find('/') != std::string::npos ||
+        options.runName.front() == '.')
+      throw ConfigError("rl: --run-name '" + options.runName +
+                        "' must be a plain folder name other than 'developed'");
+  }
 
   fs::create_directories(options.out);
   const Developed developed = prepareDeveloped(config, options, progress);

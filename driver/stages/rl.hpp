@@ -11,12 +11,14 @@
 // (--resume) with the same learning curve as an uninterrupted one.
 //
 // Encoders: "pretrained" (perception layers of both networks from a `driver pretrain` file),
-// "baseline" (random initialisation, same seed policy), and two references: "random" (uniformly
-// random actions) and "stationary" (the agent held on the centreline, the number to beat).
+// "baseline" (random initialisation, same seed policy), and the references (rl_reference.hpp):
+// "random" (uniformly random actions), "stationary" (held on the centreline), "static",
+// "periodic", "phaseLocked", "follower" and "perceptionFollower", which choose their moves
+// themselves: what the task offers a policy that ignores the flow and one that knows it.
 // OUT/<encoder>-seed<S>/ receives
 //   log.jsonl         one line per episode (actions, rewards, mean Cd, losses, KL, clip fraction,
 //                     std, wall and learner seconds)
-//   trajectory.jsonl  per episode: time, agent y and Cd of every sample
+//   trajectory.jsonl  per episode: time, agent y, Cd and Cl and the obstacle's y of every sample
 //   checkpoint.json   (+ checkpoint.prev.json) networks, optimisers, generators, env states
 //   policy.json, value.json  final networks (PyTorch-compatible state dicts)
 //   snapshots/episode<k>[-env<i>]/  the flow at the end of episode k (a standalone case: system,
@@ -35,6 +37,7 @@
 #include "driver/core/config_schema.hpp"
 #include "driver/core/environment.hpp"
 #include "driver/core/executor.hpp"
+#include "driver/stages/rl_reference.hpp"
 #include "driver/stages/rl_reward.hpp"
 #include "learning/ppo.h"
 
@@ -60,6 +63,9 @@ AgentMove agentMove(const PhysicalAction& action, double y, const ActionBounds& 
 
 // ---- Configuration ----
 struct RlConfig {
+  // Defined out of line: GCC 12's -Wmaybe-uninitialized misfires on inlined temporaries of a
+  // struct this large (default arguments `RlConfig base = {}`).
+  RlConfig();
   std::string mesh = "small";  // mesh preset of the cases
   double Re = 100;
   int episodes = 100;
@@ -82,6 +88,16 @@ struct RlConfig {
   // What an action is rewarded for (driver/stages/rl_reward.hpp): drag (the paper), drag plus the
   // power spent, station keeping, lift fluctuation.
   RewardConfig reward;
+  // The obstacle: fixed (the paper's drag task) or a random chain as in the data sets (seed
+  // obstacleSeed, written up to obstacleUntil): the task's flow, with `reward` (docs/rl.md).
+  std::string obstacleMode = "fixed";
+  std::uint64_t obstacleSeed = 1;
+  double obstacleUntil = 20000;
+  // The reference policies' settings (rl_reference.hpp); the learners ignore them.
+  ReferencePolicyConfig reference;
+  // > 0: a run ends after the first episode that reaches this simulated time (so that
+  // references of different move lengths cover the same flow times); 0: after `episodes`.
+  double stopTime = 0;
   int maxRetries = 2;  // redos of an episode whose solver failed, before giving up
   // Episodes whose final flow is kept in RUN/snapshots/ for figures (empty: the first and last).
   std::vector<int> snapshotEpisodes;
@@ -112,6 +128,11 @@ struct ActionOutcome {
 // steps `env` and scores the move with c.reward. Throws SolverError when no samples come back.
 ActionOutcome takeAction(FluidEnvironment& env, const RlConfig& c, double x0, double x1,
                          bool saveStateAfter);
+// The same for a move chosen directly (a reference policy); `action` holds the move's equivalent
+// in the action mapping's terms (a_pos = 2 |yTarget| / posMax - 1, a_vel its mean speed), for
+// the logs.
+ActionOutcome takeMove(FluidEnvironment& env, const RlConfig& c, AgentMove move,
+                       bool saveStateAfter);
 
 struct RlOptions {
   std::string out;
@@ -123,7 +144,10 @@ struct RlOptions {
   std::uint64_t seed = 0;             // first seed
   bool seedGiven = false;
   int repeats = 1;  // seeds seed .. seed + repeats - 1
-  int envs = 1;     // environments side by side per run
+  // The run's folder OUT/<runName> instead of OUT/<encoder>-seed<seed> (one encoder, one
+  // repeat): settings of one reference side by side over the same developed flow.
+  std::string runName;
+  int envs = 1;  // environments side by side per run
   bool resume = false;
   std::string environment = "openfoam";  // openfoam | synthetic
   double stallTimeout = 600;

@@ -102,9 +102,10 @@ const ConfigSchema<RlConfig>& rlConfigSchema() {
         "(0 = off)",
         [](auto& c) -> auto& { return c.ppo.target_kl; });
     s.choice(
-        "reward", {"drag", "drag_power", "station_keeping", "lift_fluctuation"},
+        "reward", {"drag", "drag_power", "station_keeping", "lift_fluctuation", "harvest"},
         "what an action is rewarded for: -mean Cd (the paper); -(mean Cd + powerWeight mean "
-        "|Cl vy|); -(mean Cd + stationWeight mean (|y| - stationY)^2); -(std of Cl over the move)",
+        "|Cl vy|); -(mean Cd + stationWeight mean (|y| - stationY)^2); -(std of Cl over the "
+        "move); +mean Cl vy (the power the flow does on the agent's lateral motion)",
         [](auto& c) -> auto& { return c.reward.kind; });
     s.number(
         "powerWeight", {0, 1e6}, "reward drag_power: weight of the power |Cl vy|",
@@ -126,6 +127,67 @@ const ConfigSchema<RlConfig>& rlConfigSchema() {
     s.boolean(
         "trainPerception", "fine-tune the perception layers (false: frozen, only the heads learn)",
         [](auto& c) -> auto& { return c.ppo.train_perception; });
+    s.choice(
+        "obstacleMode", {"fixed", "random"},
+        "the obstacle: fixed on the centreline (the paper's drag task) or a random chain of moves "
+        "as in the data sets (targets in [-1, 1], speeds 0.2-0.4)",
+        [](auto& c) -> auto& { return c.obstacleMode; });
+    s.seed(
+        "obstacleSeed", "seed of the obstacle's random chain (obstacleMode random)",
+        [](auto& c) -> auto& { return c.obstacleSeed; });
+    s.number(
+        "obstacleUntil", {1, 1e6},
+        "obstacleMode random: the chain is written up to this time, where the case ends",
+        [](auto& c) -> auto& { return c.obstacleUntil; });
+    s.number(
+        "stopTime", {0, 1e6},
+        "> 0: a run ends after the first episode reaching this simulated time (references of "
+        "other move lengths over the same flow times); 0: after `episodes`",
+        [](auto& c) -> auto& { return c.stopTime; });
+    s.object("reference", "the reference policies' settings (--encoder static, periodic, ...)");
+    s.number(
+        "reference.holdTime", {0.1, 1000},
+        "static, follower, perceptionFollower: the duration of one decision's move",
+        [](auto& c) -> auto& { return c.reference.holdTime; });
+    s.number(
+        "reference.y", {-1, 1}, "static: the position held (D)",
+        [](auto& c) -> auto& { return c.reference.y; });
+    s.number(
+        "reference.amplitude", {0, 1}, "periodic, phaseLocked: |y| at the end of every move (D)",
+        [](auto& c) -> auto& { return c.reference.amplitude; });
+    s.number(
+        "reference.period", {0.2, 1000},
+        "periodic, phaseLocked: the slalom's period (two moves of period / 2)",
+        [](auto& c) -> auto& { return c.reference.period; });
+    s.number(
+        "reference.phase", {-7, 7},
+        "phaseLocked: the agent's lift phase (rad; 0 = lift at its maximum) at which a move "
+        "starts",
+        [](auto& c) -> auto& { return c.reference.phase; });
+    s.number(
+        "reference.liftFrequency", {0.001, 10},
+        "phaseLocked: the frequency the lift's phase is fitted at (per unit)",
+        [](auto& c) -> auto& { return c.reference.liftFrequency; });
+    s.number(
+        "reference.phaseTolerance", {0, 100},
+        "phaseLocked: a move starts now when the wait for the phase is below this (units)",
+        [](auto& c) -> auto& { return c.reference.phaseTolerance; });
+    s.number(
+        "reference.lag", {-1000, 1000},
+        "follower: L, the target is the obstacle's y L units before the move ends",
+        [](auto& c) -> auto& { return c.reference.lag; });
+    s.number(
+        "reference.gain", {-10, 10}, "follower, perceptionFollower: k, the target is k y",
+        [](auto& c) -> auto& { return c.reference.gain; });
+    s.number(
+        "reference.speedMax", {0.01, 10},
+        "follower, perceptionFollower: the largest mean speed of a move (D per unit)",
+        [](auto& c) -> auto& { return c.reference.speedMax; });
+    s.text(
+        "reference.weights",
+        "perceptionFollower: a `driver perceive` weights file (its target the obstacle's y at "
+        "the lag the follower is compared at)",
+        [](auto& c) -> auto& { return c.reference.weights; });
     s.integer(
         "maxRetries", {0, 100}, "redos of an episode whose solver failed, before the run stops",
         [](auto& c) -> auto& { return c.maxRetries; });
@@ -150,6 +212,8 @@ const ConfigSchema<RlConfig>& rlConfigSchema() {
   }();
   return schema;
 }
+
+RlConfig::RlConfig() = default;
 
 json RlConfig::toJson() const { return rlConfigSchema().toJson(*this); }
 

@@ -1,5 +1,7 @@
 // One episode of `driver rl`: actions to moves to rewards, and the episode's log line.
 #include <algorithm>
+#include <cmath>
+#include <optional>
 
 #include "driver/core/run_files.hpp"
 #include "driver/core/sample_file.hpp"
@@ -8,11 +10,13 @@
 namespace perceptfoam {
 using json = nlohmann::json;
 
-ActionOutcome takeAction(FluidEnvironment& env, const RlConfig& c, double x0, double x1,
-                         bool saveStateAfter) {
+namespace {
+
+ActionOutcome step(FluidEnvironment& env, const RlConfig& c, const PhysicalAction& action,
+                   AgentMove move, bool saveStateAfter) {
   ActionOutcome o;
-  o.action = physicalAction(x0, x1, c.bounds);
-  o.move = agentMove(o.action, env.agentY(), c.bounds);
+  o.action = action;
+  o.move = move;
   o.move.saveStateAfter = saveStateAfter;
   o.yBefore = env.agentY(), o.tBefore = env.time();
   o.samples = env.step(o.move);
@@ -21,8 +25,24 @@ ActionOutcome takeAction(FluidEnvironment& env, const RlConfig& c, double x0, do
   return o;
 }
 
+}  // namespace
+
+ActionOutcome takeAction(FluidEnvironment& env, const RlConfig& c, double x0, double x1,
+                         bool saveStateAfter) {
+  const PhysicalAction action = physicalAction(x0, x1, c.bounds);
+  return step(env, c, action, agentMove(action, env.agentY(), c.bounds), saveStateAfter);
+}
+
+ActionOutcome takeMove(FluidEnvironment& env, const RlConfig& c, AgentMove move,
+                       bool saveStateAfter) {
+  const PhysicalAction equivalent{2 * std::abs(move.yTarget) / c.bounds.posMax - 1,
+                                  std::abs(move.yTarget - env.agentY()) / move.duration};
+  return step(env, c, equivalent, move, saveStateAfter);
+}
+
 void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& choose, EnvState& s,
-                 EpisodeRecord& r, std::vector<learning::Transition>& trajectory) {
+                 EpisodeRecord& r, std::vector<learning::Transition>& trajectory,
+                 const MoveChooser& chooseMove) {
   r.tStart = env.time();
   double cdSum = 0, cdPressureSum = 0;
   long cdCount = 0;
@@ -30,12 +50,17 @@ void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& 
     Stopwatch learner;
     learning::Transition t;
     t.window = s.frames.matrix();
-    const Eigen::VectorXf x = choose(t.window, s.rng, t);
-    t.action = x;
+    const bool last = a + 1 == c.actionsPerEpisode;
+    std::optional<AgentMove> chosen;
+    if (chooseMove) {
+      chosen = chooseMove({env.time(), env.agentY(), &t.window, 0.1});
+    } else {
+      t.action = choose(t.window, s.rng, t);
+    }
     r.learnerSeconds += learner.seconds();
 
-    const ActionOutcome outcome =
-        takeAction(env, c, x(0), x(1), /*saveStateAfter=*/a + 1 == c.actionsPerEpisode);
+    const ActionOutcome outcome = chosen ? takeMove(env, c, *chosen, last)
+                                         : takeAction(env, c, t.action(0), t.action(1), last);
     const PhysicalAction& action = outcome.action;
     const AgentMove& move = outcome.move;
     const double y0 = outcome.yBefore, t0 = outcome.tBefore;
@@ -46,7 +71,8 @@ void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& 
       moveCd += sample.agentCd;
       moveCdPressure += pressureCoefficientsFromTaps(sample.p).cd;
       r.time.push_back(sample.time), r.agentY.push_back(sample.agentY);
-      r.agentCd.push_back(sample.agentCd);
+      r.agentCd.push_back(sample.agentCd), r.agentCl.push_back(sample.agentCl);
+      r.obstacleY.push_back(sample.obstacleY);
     }
     cdSum += moveCd, cdPressureSum += moveCdPressure, cdCount += long(samples.size());
     const RewardParts& parts = outcome.reward;

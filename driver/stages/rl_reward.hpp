@@ -6,6 +6,9 @@
 //   station_keeping   -(mean Cd + stationWeight * mean (|y| - stationY)^2) hold a distance from
 //                     the centreline (every move crosses it) at the least drag
 //   lift_fluctuation  -(standard deviation of Cl over the move)         a steadier lift
+//   harvest           +mean Cl vy                                       the power the flow does
+//                     on the agent through its lateral motion (energy harvesting: it depends
+//                     on when the agent moves relative to the passing vortices)
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -26,6 +29,7 @@ struct RewardConfig {
 struct RewardParts {
   double drag = 0;     // mean Cd
   double power = 0;    // mean |Cl vy|
+  double harvest = 0;  // mean Cl vy (signed: > 0 when the flow pushes the agent along its motion)
   double station = 0;  // mean (|y| - stationY)^2
   double liftStd = 0;  // standard deviation of Cl (population)
   double reward = 0;

@@ -27,6 +27,9 @@ FlowFactory flowFactory(const RlConfig& c, const RlOptions& o) {
   spec.environment = o.environment;
   spec.mesh = c.mesh;
   spec.Re = c.Re;
+  spec.obstacleMode = c.obstacleMode;
+  spec.obstacleSeed = c.obstacleSeed;
+  spec.obstacleUntil = c.obstacleUntil;
   spec.stallTimeout = o.stallTimeout;
   spec.executor = o.executor;
   return FlowFactory(spec);
@@ -63,7 +66,8 @@ class RlRun {
         factory_(flowFactory(config, options)),
         developed_(developed),
         progress_(progress) {
-    dir_ = fs::path(o_.out) / (encoder_ + "-seed" + std::to_string(seed_));
+    dir_ = fs::path(o_.out) /
+           (o_.runName.empty() ? encoder_ + "-seed" + std::to_string(seed_) : o_.runName);
     schedule_.start = c_.stdStart, schedule_.end = c_.stdEnd, schedule_.episodes = c_.stdEpisodes;
     schedule_.exponential = c_.stdSchedule == "exponential";
 
@@ -85,6 +89,9 @@ class RlRun {
                                                   encoder_ == "pretrained" ? &weights : nullptr,
                                                   o_.weights, c_.ppo, seed_);
     updateRng_.reseed(seed_ * 7919 + 3);
+    if (isMovePolicy(encoder_))
+      moves_ = makeReferencePolicy(encoder_, c_.reference, factory_.obstaclePosition(),
+                                   int(developed_.frames.frames.front().size()));
   }
 
   RlRunResult run() {
@@ -120,6 +127,7 @@ class RlRun {
 
     const int rounds = (c_.episodes + o_.envs - 1) / o_.envs;
     for (int round = done_ / o_.envs; round < rounds; ++round) {
+      if (reachedStopTime(states)) break;
       const int first = round * o_.envs;
       const int count = std::min(o_.envs, c_.episodes - first);
       const double std = schedule_.at(first);
@@ -148,7 +156,9 @@ class RlRun {
                                    {"env", r.env},
                                    {"time", r.time},
                                    {"agent_y", r.agentY},
-                                   {"agent_cd", r.agentCd}});
+                                   {"agent_cd", r.agentCd},
+                                   {"agent_cl", r.agentCl},
+                                   {"obstacle_y", r.obstacleY}});
       }
       done_ = first + count;
       for (int i = 0; i < count; ++i)
@@ -159,7 +169,8 @@ class RlRun {
       for (const json& line : logLines) folder.appendLog("log.jsonl", line);
       for (const json& line : trajectoryLines) folder.appendLog("trajectory.jsonl", line);
       reportProgress(records, std, wall.seconds());
-      if (o_.stopAfterEpisode > 0 && done_ >= o_.stopAfterEpisode && done_ < c_.episodes) {
+      if (o_.stopAfterEpisode > 0 && done_ >= o_.stopAfterEpisode && done_ < c_.episodes &&
+          !reachedStopTime(states)) {
         progress_ << "rl: stopping after episode " << done_ << " (--stop-after-episode)"
                   << std::endl;
         break;
@@ -183,8 +194,15 @@ class RlRun {
  private:
   fs::path envDir(int i) const { return dir_ / ("env" + std::to_string(i)); }
 
-  // The references (random, stationary) act without a policy and never update.
+  // The references (random, stationary, the move policies) act without a policy and never update.
   bool learns() const { return encoder_ == "pretrained" || encoder_ == "baseline"; }
+
+  // Every environment has reached c.stopTime (when it is set).
+  bool reachedStopTime(const std::vector<EnvState>& states) const {
+    if (!(c_.stopTime > 0) || done_ == 0) return false;
+    return std::all_of(states.begin(), states.end(),
+                       [&](const EnvState& s) { return s.time >= c_.stopTime - 1e-9; });
+  }
 
   bool isSnapshotEpisode(int episode) const {
     if (c_.snapshotEpisodes.empty()) return episode == 1 || episode == c_.episodes;
@@ -294,7 +312,9 @@ class RlRun {
       }
       return x;
     };
-    playEpisode(env, c_, choose, s, r, trajectory);
+    MoveChooser chooseMove;
+    if (moves_) chooseMove = [&](const DecisionState& state) { return moves_->decide(state); };
+    playEpisode(env, c_, choose, s, r, trajectory, chooseMove);
     if (learns()) {
       Stopwatch learner;
       r.bootstrapValue = agent_->value(s.frames.matrix());
@@ -397,6 +417,7 @@ class RlRun {
   fs::path dir_;
   learning::StdSchedule schedule_;
   std::unique_ptr<learning::PpoAgent> agent_;
+  std::unique_ptr<ReferencePolicy> moves_;  // a reference that chooses its moves (isMovePolicy)
   learning::Rng updateRng_;
   std::vector<std::unique_ptr<FluidEnvironment>> envs_;
   int done_ = 0;

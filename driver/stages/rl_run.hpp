@@ -67,7 +67,7 @@ struct EpisodeRecord {
   std::vector<double> rewards;
   double meanCd = 0;
   double meanCdPressure = 0;  // the pressure part, integrated from the taps
-  std::vector<double> time, agentY, agentCd;
+  std::vector<double> time, agentY, agentCd, agentCl, obstacleY;
   int retries = 0;
   double bootstrapValue = 0;  // value of the state after the last action (GAE's V_T)
   double rewardBaseline = 0;  // subtracted from the rewards before GAE (centreRewards)
@@ -78,12 +78,17 @@ struct EpisodeRecord {
 using ActionChooser = std::function<Eigen::VectorXf(const learning::Mat<float>& window,
                                                     learning::Rng& rng, learning::Transition& t)>;
 
-// One episode from state `s`: c.actionsPerEpisode actions, each mapped to a move (agentMove) and
-// stepped in `env`; the reward of an action is minus the agent's mean Cd over its samples. `s`
-// ends at the episode's end (the last move saves the solver state); `r` and `trajectory` receive
-// what the logs and the update need.
+// A reference's own choice of the next move (rl_reference.hpp), instead of the action mapping.
+using MoveChooser = std::function<AgentMove(const DecisionState& state)>;
+
+// One episode from state `s`: c.actionsPerEpisode actions, each mapped to a move (agentMove), or
+// chosen as a move by `chooseMove` when it is set, and stepped in `env`; the reward of an action
+// is c.reward's (minus the agent's mean Cd over its samples by default). `s` ends at the
+// episode's end (the last move saves the solver state); `r` and `trajectory` receive what the
+// logs and the update need.
 void playEpisode(FluidEnvironment& env, const RlConfig& c, const ActionChooser& choose, EnvState& s,
-                 EpisodeRecord& r, std::vector<learning::Transition>& trajectory);
+                 EpisodeRecord& r, std::vector<learning::Transition>& trajectory,
+                 const MoveChooser& chooseMove = {});
 
 // The log.jsonl line of an episode; `update` is the PPO update after it (null for references).
 nlohmann::json episodeLogLine(const EpisodeRecord& r, const std::string& encoder,
@@ -92,7 +97,8 @@ nlohmann::json episodeLogLine(const EpisodeRecord& r, const std::string& encoder
 // The flow every environment of a run lives in.
 FlowFactory flowFactory(const RlConfig& config, const RlOptions& options);
 
-// Runs (or, with options.resume, continues) the run OUT/<encoder>-seed<seed>/ from `developed`.
+// Runs (or, with options.resume, continues) the run OUT/<encoder>-seed<seed>/ (or OUT/<runName>/)
+// from `developed`.
 RlRunResult runOneRl(const RlConfig& config, const RlOptions& options, const std::string& encoder,
                      std::uint64_t seed, const Developed& developed, std::ostream& progress);
 

@@ -32,7 +32,7 @@ gtest_discover_tests(validation_unit_tests PROPERTIES LABELS driver)
 
 # driver rl on the synthetic environment (no solver): action mapping, PPO learning, resume.
 set(PERCEPTFOAM_LONG_RL_TEST RlSynthetic.PpoBeatsTheBestStateBlindPolicyAndTheNoUpdateControl)
-add_executable(driver_rl_tests rl_test.cpp rl_reward_test.cpp)
+add_executable(driver_rl_tests rl_test.cpp rl_reward_test.cpp rl_reference_test.cpp)
 target_link_libraries(driver_rl_tests PRIVATE driver_stages GTest::gtest_main)
 target_compile_definitions(driver_rl_tests PRIVATE PERCEPTFOAM_TEST_PYTHON="/usr/bin/python3"
   PERCEPTFOAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -47,6 +47,15 @@ TEST(RlReward, EachKindOnSamplesWithKnownAnswers) {
   EXPECT_NEAR(moveReward(c, fourSamples(), 0.0, 0.0).reward, -3.25, 1e-12);
   c.kind = "lift_fluctuation";
   EXPECT_NEAR(moveReward(c, fourSamples(), 0.0, 0.0).reward, -1.0, 1e-12);
+  // Harvesting: Cl vy signed, +1 -1 +1 -1 at speed 1 (the alternating lift gains nothing) ...
+  c.kind = "harvest";
+  EXPECT_NEAR(moveReward(c, fourSamples(), 0.0, 0.0).harvest, 0.0, 1e-12);
+  // ... and a lift along the motion, Cl 1 2 3 4 at speed 1 then -1 (y back down), gains
+  // (1 + 2 - 3 - 4) / 4 = -1: the flow works against the agent on the way back.
+  std::vector<Sample> along = fourSamples();
+  for (int k = 0; k < 4; ++k) along[size_t(k)].agentCl = k + 1;
+  along[2].agentY = 0.1, along[3].agentY = 0.0;
+  EXPECT_NEAR(moveReward(c, along, 0.0, 0.0).reward, -1.0, 1e-12);
   // A distance, not a side: the mirror image scores the same.
   std::vector<Sample> mirrored = fourSamples();
   for (Sample& s : mirrored) s.agentY = -s.agentY;
@@ -60,7 +69,8 @@ TEST(RlReward, EachKindOnSamplesWithKnownAnswers) {
 }
 
 TEST(RlReward, EveryKindOnTheSyntheticEnvironmentLogsPartsThatAddUp) {
-  for (const std::string kind : {"drag", "drag_power", "station_keeping", "lift_fluctuation"}) {
+  for (const std::string kind :
+       {"drag", "drag_power", "station_keeping", "lift_fluctuation", "harvest"}) {
     TempFolder dir;
     const std::string config = dir.file("rl.json");
     std::ofstream(config) << json{{"episodes", 2},     {"window", 10},     {"developTime", 2},
@@ -85,7 +95,7 @@ TEST(RlReward, EveryKindOnTheSyntheticEnvironmentLogsPartsThatAddUp) {
         const json& parts = action["reward_parts"];
         const double reward = log[e]["rewards"][a];
         // The parts, recomputed from the samples of this move.
-        double drag = 0, station = 0, power = 0, cl = 0, cl2 = 0, n = 0;
+        double drag = 0, station = 0, power = 0, harvest = 0, cl = 0, cl2 = 0, n = 0;
         double yPrev = action["y_from"], tPrev = action["t_start"];
         for (size_t k = 0; k < time.size(); ++k) {
           if (time[k] <= action["t_start"].get<double>() + 1e-9 ||
@@ -94,6 +104,9 @@ TEST(RlReward, EveryKindOnTheSyntheticEnvironmentLogsPartsThatAddUp) {
           const double lift = 0.8 * y[k] * std::sin(SyntheticEnvironment::wakePhase(time[k]));
           drag += cd[k], station += std::pow(std::abs(y[k]) - 0.4, 2);
           power += std::abs(lift * (y[k] - yPrev) / (time[k] - tPrev));
+          harvest += lift * (y[k] - yPrev) / (time[k] - tPrev);
+          // The logged lift is the sample's own.
+          EXPECT_NEAR(trajectory[e]["agent_cl"][k].get<double>(), lift, 1e-12);
           cl += lift, cl2 += lift * lift, ++n;
           yPrev = y[k], tPrev = time[k];
         }
@@ -101,11 +114,13 @@ TEST(RlReward, EveryKindOnTheSyntheticEnvironmentLogsPartsThatAddUp) {
         EXPECT_NEAR(parts["drag"].get<double>(), drag / n, 1e-9) << kind;
         EXPECT_NEAR(parts["station"].get<double>(), station / n, 1e-9) << kind;
         EXPECT_NEAR(parts["power"].get<double>(), power / n, 1e-9) << kind;
+        EXPECT_NEAR(parts["harvest"].get<double>(), harvest / n, 1e-9) << kind;
         EXPECT_NEAR(parts["lift_std"].get<double>(), std::sqrt(cl2 / n - (cl / n) * (cl / n)), 1e-9)
             << kind;
         const double want = kind == "drag"              ? -drag / n
                             : kind == "drag_power"      ? -(drag / n + 3 * power / n)
                             : kind == "station_keeping" ? -(drag / n + 5 * station / n)
+                            : kind == "harvest"         ? harvest / n
                                                         : -std::sqrt(cl2 / n - (cl / n) * (cl / n));
         EXPECT_NEAR(reward, want, 1e-9) << kind;
         ++checked;

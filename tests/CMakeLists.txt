@@ -40,6 +40,10 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
   add_test(NAME tools.headroom
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/headroom_test.py)
   set_tests_properties(tools.headroom PROPERTIES LABELS driver)
+  # tools/rl_trust_region.py (how far the learners' PPO updates went) on fabricated logs.
+  add_test(NAME tools.rl_trust_region
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_trust_region_test.py)
+  set_tests_properties(tools.rl_trust_region PROPERTIES LABELS driver)
   # tools/rl_calibration.py (the small mesh's reference levels against the medium mesh's).
   add_test(NAME tools.rl_calibration
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rl_calibration_test.py)

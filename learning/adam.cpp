@@ -57,6 +57,23 @@ void Adam<T>::step() {
 }
 
 template <typename T>
+typename Adam<T>::Snapshot Adam<T>::snapshot() const {
+  Snapshot out;
+  for (const auto& p : parameters()) out.values.push_back(p.param->value);
+  out.moments = moments_;
+  return out;
+}
+
+template <typename T>
+void Adam<T>::restore(const Snapshot& snapshot) {
+  const NamedParameters<T> params = parameters();
+  if (snapshot.values.size() != params.size() || snapshot.moments.size() != moments_.size())
+    throw std::invalid_argument("Adam::restore: a snapshot of other parameters");
+  for (size_t i = 0; i < params.size(); ++i) params[i].param->value = snapshot.values[i];
+  moments_ = snapshot.moments;
+}
+
+template <typename T>
 void Adam<T>::zero_grad() {
   for (const auto& g : groups_) learning::zero_grad(g.params);
 }

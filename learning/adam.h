@@ -44,6 +44,11 @@ class Adam {
   NamedParameters<T> parameters() const;
   const AdamOptions& options() const { return options_; }
 
+  // The parameters' values and the moments, to undo a step exactly (PPO's KL guard).
+  struct Snapshot;
+  Snapshot snapshot() const;
+  void restore(const Snapshot& snapshot);
+
   // Exact state for checkpoints: per-group lr / weight decay, per-parameter step, m and v.
   nlohmann::json state_to_json() const;
   // Restores a state written by state_to_json for the same parameter names and shapes; throws
@@ -58,6 +63,12 @@ class Adam {
   std::vector<ParamGroup<T>> groups_;
   std::vector<std::vector<Moments>> moments_;  // [group][param]
   AdamOptions options_;
+
+ public:
+  struct Snapshot {
+    std::vector<RowMat<T>> values;              // every parameter's, in parameters() order
+    std::vector<std::vector<Moments>> moments;  // [group][param]
+  };
 };
 
 // Scales all gradients so that their global L2 norm is at most max_norm, as

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <stdexcept>
 
 #include "learning/state_dict.h"
@@ -250,64 +251,105 @@ UpdateStats PpoAgent::update(const std::vector<Transition>& rollout, double std,
   const double inf = std::numeric_limits<double>::infinity();
   const double max_norm = hp_.max_grad_norm > 0 ? hp_.max_grad_norm : inf;
 
+  // The whole rollout, stacked once: the KL of the policy is measured on all of it.
+  std::vector<const Transition*> everyone;
+  std::vector<Mat<float>> every_window;
+  for (const Transition& t : rollout) everyone.push_back(&t), every_window.push_back(t.window);
+  const WindowBatch<float> whole = stack_windows(every_window);
+  const auto whole_rollout = [&] {
+    return policy_loss(everyone, whole, advantages, std, /*backward=*/false);
+  };
+  const bool guard = hp_.target_kl > 0;
+  const bool value_beside_policy = hp_.value_epochs <= 0;
+
   std::vector<int> order(rollout.size());
-  for (int epoch = 0; epoch < hp_.epochs; ++epoch) {
-    double epoch_kl = 0;
-    int epoch_steps = 0;
+  // Minibatches of `order` (a fresh shuffle per epoch, with the module's own generator).
+  const auto shuffle = [&] {
     std::iota(order.begin(), order.end(), 0);
-    for (int k = n - 1; k > 0; --k)  // Fisher-Yates with the module's own generator
+    for (int k = n - 1; k > 0; --k)  // Fisher-Yates
       std::swap(order[size_t(k)], order[size_t(rng.below(uint64_t(k) + 1))]);
+  };
+  struct Minibatch {
+    std::vector<const Transition*> members;
+    std::vector<double> advantages, returns;
+    WindowBatch<float> input;
+  };
+  const auto minibatch_at = [&](int first) {
+    Minibatch mb;
+    std::vector<Mat<float>> windows;
+    for (int i = first; i < first + minibatch; ++i) {
+      const Transition& t = rollout[size_t(order[size_t(i)])];
+      mb.members.push_back(&t);
+      windows.push_back(t.window);
+      mb.advantages.push_back(advantages[size_t(order[size_t(i)])]);
+      mb.returns.push_back(t.ret);
+    }
+    mb.input = stack_windows(windows);
+    return mb;
+  };
+  int value_steps = 0;
+  // Value: regression on the GAE returns.
+  const auto value_step = [&](const Minibatch& mb) {
+    const int B = mb.input.batch;
+    value_adam_->zero_grad();
+    const Mat<float> hv =
+        hp_.train_perception ? value_->hidden(mb.input) : value_->hidden_infer(mb.input);
+    const Mat<float> v = value_->head(kValueHead, hv);
+    std::vector<double> predicted(static_cast<size_t>(B)), d_values;
+    for (int b = 0; b < B; ++b) predicted[size_t(b)] = v(0, b);
+    stats.value_loss += value_loss(predicted, mb.returns, &d_values);
+    Mat<float> dv(1, B);
+    for (int b = 0; b < B; ++b) dv(0, b) = static_cast<float>(d_values[size_t(b)]);
+    const Mat<float> dhv = value_->head_backward(kValueHead, dv);
+    if (hp_.train_perception) value_->hidden_backward(dhv);
+    stats.value_grad_norm += clip_grad_norm(value_adam_->parameters(), max_norm);
+    value_adam_->step();
+    value_->clear_cache();
+    ++value_steps;
+  };
+
+  for (int epoch = 0; epoch < hp_.epochs; ++epoch) {
+    if (stats.kl_stopped && !value_beside_policy) break;
+    shuffle();
     for (int first = 0; first + minibatch <= n; first += minibatch) {
-      std::vector<const Transition*> members;
-      std::vector<Mat<float>> windows;
-      std::vector<double> adv, returns;
-      for (int i = first; i < first + minibatch; ++i) {
-        const Transition& t = rollout[size_t(order[size_t(i)])];
-        members.push_back(&t);
-        windows.push_back(t.window);
-        adv.push_back(advantages[size_t(order[size_t(i)])]);
-        returns.push_back(t.ret);
+      const Minibatch mb = minibatch_at(first);
+      if (!stats.kl_stopped) {
+        // Policy: clipped surrogate on the log-probability of the executed actions.
+        std::optional<Adam<float>::Snapshot> before;
+        if (guard) before = policy_adam_->snapshot();
+        policy_adam_->zero_grad();
+        const SurrogateLoss surrogate =
+            policy_loss(mb.members, mb.input, mb.advantages, std, /*backward=*/true);
+        const double grad_norm = clip_grad_norm(policy_adam_->parameters(), max_norm);
+        policy_adam_->step();
+        if (guard && whole_rollout().approx_kl > 1.5 * hp_.target_kl) {
+          policy_adam_->restore(*before);
+          stats.kl_stopped = true;
+        } else {
+          stats.policy_loss += surrogate.loss;
+          stats.approx_kl_before_steps += surrogate.approx_kl;
+          stats.policy_grad_norm += grad_norm;
+          ++stats.policy_steps;
+        }
       }
-      const WindowBatch<float> batch = stack_windows(windows);
-      const int B = batch.batch;
-
-      // Policy: clipped surrogate on the log-probability of the executed actions.
-      policy_adam_->zero_grad();
-      const SurrogateLoss surrogate = policy_loss(members, batch, adv, std, /*backward=*/true);
-      stats.policy_grad_norm += clip_grad_norm(policy_adam_->parameters(), max_norm);
-      policy_adam_->step();
-
-      // Value: regression on the GAE returns.
-      value_adam_->zero_grad();
-      const Mat<float> hv =
-          hp_.train_perception ? value_->hidden(batch) : value_->hidden_infer(batch);
-      const Mat<float> v = value_->head(kValueHead, hv);
-      std::vector<double> values(static_cast<size_t>(B)), d_values;
-      for (int b = 0; b < B; ++b) values[size_t(b)] = v(0, b);
-      const double vloss = value_loss(values, returns, &d_values);
-      Mat<float> dv(1, B);
-      for (int b = 0; b < B; ++b) dv(0, b) = static_cast<float>(d_values[size_t(b)]);
-      const Mat<float> dhv = value_->head_backward(kValueHead, dv);
-      if (hp_.train_perception) value_->hidden_backward(dhv);
-      stats.value_grad_norm += clip_grad_norm(value_adam_->parameters(), max_norm);
-      value_adam_->step();
-      value_->clear_cache();
-
-      stats.policy_loss += surrogate.loss;
-      stats.value_loss += vloss;
-      stats.approx_kl += surrogate.approx_kl;
-      stats.clip_fraction += surrogate.clip_fraction;
+      if (value_beside_policy) value_step(mb);
       ++stats.gradient_steps;
-      epoch_kl += surrogate.approx_kl, ++epoch_steps;
     }
     ++stats.epochs;
-    if (hp_.target_kl > 0 && epoch_steps > 0 && epoch_kl / epoch_steps > 1.5 * hp_.target_kl) break;
+    stats.approx_kl_epochs.push_back(whole_rollout().approx_kl);
   }
-  if (stats.gradient_steps > 0) {
-    const double s = stats.gradient_steps;
-    stats.policy_loss /= s, stats.value_loss /= s, stats.approx_kl /= s;
-    stats.clip_fraction /= s, stats.policy_grad_norm /= s, stats.value_grad_norm /= s;
+  for (int epoch = 0; !value_beside_policy && epoch < hp_.value_epochs; ++epoch) {
+    shuffle();
+    for (int first = 0; first + minibatch <= n; first += minibatch) value_step(minibatch_at(first));
   }
+  const SurrogateLoss after = whole_rollout();
+  stats.approx_kl = after.approx_kl;
+  stats.clip_fraction = after.clip_fraction;
+  if (stats.policy_steps > 0) {
+    const double s = stats.policy_steps;
+    stats.policy_loss /= s, stats.approx_kl_before_steps /= s, stats.policy_grad_norm /= s;
+  }
+  if (value_steps > 0) stats.value_loss /= value_steps, stats.value_grad_norm /= value_steps;
   return stats;
 }
 

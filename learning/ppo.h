@@ -43,10 +43,15 @@ struct PpoHyperParameters {
   double policy_lr = 1e-4;  // paper
   double value_lr = 1e-3;   // paper
   double max_grad_norm = 0.5;
-  // KL early stopping: an update ends after the epoch whose mean approx KL exceeds 1.5 x this
-  // (CleanRL's target_kl, checked per epoch); 0 = every epoch runs. Keeps the trust region when a
-  // small rollout would otherwise be fitted many times over.
+  // The KL guard: after every policy step the approx KL of the whole rollout against the policy
+  // that collected it is measured; a step that takes it past 1.5 x this is undone (parameters and
+  // optimiser state) and the policy's update ends there. 0 = off (every epoch runs). Keeps the
+  // trust region when a small rollout would otherwise be fitted many times over, which matters
+  // more as the action std falls: the same step moves the policy further in KL.
   double target_kl = 0.0;
+  // The value net's own passes over the rollout, after the policy's (0: it steps beside the
+  // policy on the same minibatches, every epoch, as before the guard existed).
+  int value_epochs = 0;
   // true: the perception layers are fine-tuned by PPO (the paper's sensitivity maps change
   // during RL, so they were trained); false: frozen, only the Linear heads learn.
   bool train_perception = true;
@@ -121,7 +126,16 @@ struct ActionChoice {
 };
 
 struct UpdateStats {
-  double policy_loss = 0, value_loss = 0, approx_kl = 0, clip_fraction = 0;
+  double policy_loss = 0, value_loss = 0;
+  // Of the whole rollout under the updated policy against the one that collected it: the
+  // approx KL and the clip fraction after the update, and the KL after each epoch.
+  double approx_kl = 0, clip_fraction = 0;
+  std::vector<double> approx_kl_epochs;
+  // The mean over the policy's steps of the KL its minibatch measured before the step (what the
+  // campaigns' logs called approx_kl: smaller than the update's own KL).
+  double approx_kl_before_steps = 0;
+  int policy_steps = 0;     // policy steps kept
+  bool kl_stopped = false;  // the guard undid a step and ended the policy's update
   double policy_grad_norm = 0, value_grad_norm = 0;
   int gradient_steps = 0;
   int epochs = 0;  // epochs run (fewer than hp.epochs when KL early stopping ended the update)

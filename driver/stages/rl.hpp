@@ -85,6 +85,11 @@ struct RlConfig {
   // returns of a continuing task at gamma 0.99 are ~100x a reward, far from a fresh value net,
   // and without centring the advantages rank the steps of an episode, not its actions.
   bool centreRewards = true;
+  // How: "cumulative" (the campaigns': the mean of every reward so far, which lags an improving
+  // policy) or "window" (minus the mean, over the std, of the last rewardWindow episodes'
+  // rewards, this one's included).
+  std::string rewardBaseline = "cumulative";
+  int rewardWindow = 10;
   // What an action is rewarded for (driver/stages/rl_reward.hpp): drag (the paper), drag plus the
   // power spent, station keeping, lift fluctuation.
   RewardConfig reward;

@@ -98,9 +98,14 @@ const ConfigSchema<RlConfig>& rlConfigSchema() {
         [](auto& c) -> auto& { return c.ppo.max_grad_norm; });
     s.number(
         "targetKl", {0, 10},
-        "KL early stopping: an update ends after an epoch whose mean approx KL > 1.5 targetKl "
-        "(0 = off)",
+        "the KL guard: a policy step that takes the whole rollout's approx KL past 1.5 targetKl "
+        "is undone and ends the policy's update (0 = off)",
         [](auto& c) -> auto& { return c.ppo.target_kl; });
+    s.integer(
+        "valueEpochs", {0, 1000},
+        "the value net's own passes over each rollout, after the policy's (0: beside the policy "
+        "on the same minibatches)",
+        [](auto& c) -> auto& { return c.ppo.value_epochs; });
     s.choice(
         "reward", {"drag", "drag_power", "station_keeping", "lift_fluctuation", "harvest"},
         "what an action is rewarded for: -mean Cd (the paper); -(mean Cd + powerWeight mean "
@@ -118,9 +123,17 @@ const ConfigSchema<RlConfig>& rlConfigSchema() {
         [](auto& c) -> auto& { return c.reward.stationWeight; });
     s.boolean(
         "centreRewards",
-        "subtract the mean reward of every action so far before GAE (returns near the value "
-        "net's scale)",
+        "centre the rewards before GAE by rewardBaseline (returns near the value net's scale)",
         [](auto& c) -> auto& { return c.centreRewards; });
+    s.choice(
+        "rewardBaseline", {"cumulative", "window"},
+        "centreRewards: minus the mean reward of every action so far (cumulative: lags an "
+        "improving policy), or minus the mean and over the std of the last rewardWindow "
+        "episodes' rewards (window)",
+        [](auto& c) -> auto& { return c.rewardBaseline; });
+    s.integer(
+        "rewardWindow", {1, 100000}, "rewardBaseline window: episodes in the window",
+        [](auto& c) -> auto& { return c.rewardWindow; });
     s.boolean(
         "normaliseAdvantages", "normalise advantages per update",
         [](auto& c) -> auto& { return c.ppo.normalise_advantages; });

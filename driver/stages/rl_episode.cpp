@@ -114,13 +114,20 @@ json episodeLogLine(const EpisodeRecord& r, const std::string& encoder, std::uin
   if (update) {
     line["policy_loss"] = update->policy_loss;
     line["value_loss"] = update->value_loss;
+    // Of the whole rollout after the update (the campaigns before the KL guard logged the mean
+    // of the minibatches' KL before each step: now approx_kl_before_steps).
     line["approx_kl"] = update->approx_kl;
     line["clip_fraction"] = update->clip_fraction;
+    line["approx_kl_epochs"] = update->approx_kl_epochs;
+    line["approx_kl_before_steps"] = update->approx_kl_before_steps;
+    line["policy_steps"] = update->policy_steps;
+    line["kl_stopped"] = update->kl_stopped;
     line["gradient_steps"] = update->gradient_steps;
     line["epochs"] = update->epochs;
     line["explained_variance"] = update->explained_variance;
     line["advantage_step_correlation"] = update->advantage_step_correlation;
     line["reward_baseline"] = r.rewardBaseline;
+    line["reward_scale"] = r.rewardScale;
   }
   return line;
 }

@@ -328,11 +328,27 @@ class RlRun {
   void finishTrajectories(std::vector<EpisodeRecord>& records,
                           std::vector<std::vector<learning::Transition>>& trajectories) {
     for (size_t i = 0; i < trajectories.size(); ++i) {
-      for (const learning::Transition& t : trajectories[i]) rewardSum_ += t.reward, ++rewardCount_;
-      const double baseline = c_.centreRewards && rewardCount_ ? rewardSum_ / rewardCount_ : 0.0;
+      std::vector<double> rewards;
+      for (const learning::Transition& t : trajectories[i]) rewards.push_back(t.reward);
+      for (double r : rewards) rewardSum_ += r, ++rewardCount_;
+      recentRewards_.push_back(rewards);
+      while (int(recentRewards_.size()) > c_.rewardWindow)
+        recentRewards_.erase(recentRewards_.begin());
+      double baseline = 0, scale = 1;
+      if (c_.centreRewards && c_.rewardBaseline == "window") {
+        std::vector<double> recent;
+        for (const auto& episode : recentRewards_)
+          recent.insert(recent.end(), episode.begin(), episode.end());
+        baseline = meanOf(recent);
+        const double spread = spreadOf(recent);
+        scale = spread > 1e-12 ? spread : 1.0;
+      } else if (c_.centreRewards && rewardCount_) {
+        baseline = rewardSum_ / double(rewardCount_);
+      }
       records[i].rewardBaseline = baseline;
+      records[i].rewardScale = scale;
       std::vector<learning::Transition>& trajectory = trajectories[i];
-      for (learning::Transition& t : trajectory) t.reward -= baseline;
+      for (learning::Transition& t : trajectory) t.reward = (t.reward - baseline) / scale;
       // The bootstrap value estimates a centred return too: it is the same network's output.
       learning::finish_trajectory(trajectory, records[i].bootstrapValue, c_.ppo.gamma,
                                   c_.ppo.gae_lambda);
@@ -356,6 +372,7 @@ class RlRun {
               {"update_rng", learning::rng_to_json(updateRng_)},
               {"reward_sum", rewardSum_},
               {"reward_count", rewardCount_},
+              {"recent_rewards", recentRewards_},
               {"last_log", logLines},
               {"last_trajectory", trajectoryLines}};
     if (learns()) j["agent"] = agent_->state_to_json();
@@ -379,6 +396,8 @@ class RlRun {
     learning::rng_from_json(j.at("update_rng"), updateRng_);
     rewardSum_ = j.value("reward_sum", 0.0);  // absent before centreRewards existed
     rewardCount_ = j.value("reward_count", 0L);
+    if (j.contains("recent_rewards"))  // absent before rewardBaseline existed
+      recentRewards_ = j.at("recent_rewards").get<std::vector<std::vector<double>>>();
     if (learns()) agent_->state_from_json(j.at("agent"), used);
     std::vector<EnvState> states;
     for (const json& e : j.at("envs")) states.push_back(envStateFromJson(e, c_.window));
@@ -426,6 +445,7 @@ class RlRun {
   double wallAtCheckpoint_ = 0;  // the run's wall seconds when the last checkpoint was written
   double rewardSum_ = 0;         // of every action's raw reward so far (centreRewards)
   long rewardCount_ = 0;
+  std::vector<std::vector<double>> recentRewards_;  // the last rewardWindow episodes' rewards
 };
 
 }  // namespace

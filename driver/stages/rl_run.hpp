@@ -71,6 +71,7 @@ struct EpisodeRecord {
   int retries = 0;
   double bootstrapValue = 0;  // value of the state after the last action (GAE's V_T)
   double rewardBaseline = 0;  // subtracted from the rewards before GAE (centreRewards)
+  double rewardScale = 1;     // and the difference divided by it (rewardBaseline window)
 };
 
 // Chooses the policy output x in [-1, 1]^2 for the state `window` (drawing from `rng`), and

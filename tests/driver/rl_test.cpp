@@ -234,6 +234,47 @@ TEST(RlSynthetic, RlTableReadsTheDriversLogs) {
 
 // A run stopped after episode 2 (as if killed) and resumed has the same learning curve, losses
 // and final weights as an uninterrupted one; both with two environments merged per update.
+// The KL guard keeps every update inside its trust region: at a learning rate 30x the paper's,
+// which without the guard takes updates far past it, no update's KL over the whole rollout
+// (logged after the update) exceeds 1.5 targetKl, and the guard is seen to act.
+TEST(RlSynthetic, KlGuardKeepsEveryUpdateWithinOneAndAHalfTargetKl) {
+  TempFolder dir;
+  const auto run = [&](double targetKl, const std::string& name) {
+    const std::string config = dir.path() + "/" + name + ".json";
+    std::ofstream(config) << json{{"episodes", 8},     {"actionsPerEpisode", 10},
+                                  {"window", 10},      {"developTime", 2},
+                                  {"policyLr", 3e-3},  {"minibatch", 10},
+                                  {"ppoEpochs", 10},   {"stdStart", 0.1},
+                                  {"stdEnd", 0.05},    {"targetKl", targetKl},
+                                  {"stdEpisodes", 8}}
+                                     .dump();
+    RlOptions o = syntheticRlOptions(dir.path() + "/" + name, config);
+    runRl(o);
+    return readJsonLines(dir.path() + "/" + name + "/baseline-seed0/log.jsonl");
+  };
+  const double target = 0.01;
+  const std::vector<json> guarded = run(target, "guarded");
+  const std::vector<json> free = run(0, "free");
+  ASSERT_EQ(guarded.size(), 8u);
+  int stopped = 0;
+  double freeLargest = 0;
+  for (const json& line : guarded) {
+    EXPECT_LE(line.at("approx_kl").get<double>(), 1.5 * target + 1e-12)
+        << "episode " << line.at("episode");
+    // The last epoch's KL is the update's.
+    EXPECT_DOUBLE_EQ(line.at("approx_kl_epochs").back().get<double>(),
+                     line.at("approx_kl").get<double>());
+    stopped += line.at("kl_stopped").get<bool>();
+  }
+  for (const json& line : free) {
+    freeLargest = std::max(freeLargest, line.at("approx_kl").get<double>());
+    EXPECT_FALSE(line.at("kl_stopped").get<bool>());
+    EXPECT_EQ(line.at("policy_steps").get<int>(), 10);
+  }
+  EXPECT_GT(stopped, 0) << "the guard never acted: the test no longer tests it";
+  EXPECT_GT(freeLargest, 1.5 * target) << "without the guard the updates must leave the region";
+}
+
 TEST(RlSynthetic, ResumedRunEqualsUninterruptedRun) {
   TempFolder dir;
   const std::string config = writeConfig(

@@ -55,6 +55,26 @@ try:
 except ValueError as error:
     check("no samples in block (4, 6]" in str(error), str(error))
 
+# The std of Cl within windows: Cl = sin(2 pi t / 4) sampled every 0.1 from t = 0.1 to 8. In
+# windows of 4 units (one period) the std is that of a sine, 1/sqrt(2) (40 samples of a whole
+# period: exactly); in windows of 2 units (half periods) each window holds one arch, whose std is
+# sqrt(1/2 - 4/pi^2) = 0.31 continuously (here: the sampled arch's); the mean between windows
+# does not count. Windows must fit whole before the end.
+tt = np.arange(1, 81) * 0.1
+wave = {"time": tt, "agent_cl": np.sin(2 * np.pi * tt / 4)}
+check(close(headroom.window_lift_std(wave, 0, 8, 4), 1 / math.sqrt(2), 1e-9),
+      headroom.window_lift_std(wave, 0, 8, 4))
+arch = float(np.sin(2 * np.pi * tt[:20] / 4).std())
+check(close(headroom.window_lift_std(wave, 0, 8, 2), arch, 1e-9) and abs(arch - 0.31) < 0.01,
+      "half periods")
+one = headroom.window_lift_std(wave, 0, 8, 8)  # a single window, the whole series
+check(close(one, float(np.sin(2 * np.pi * tt / 4).std())), one)
+try:
+    headroom.window_lift_std(wave, 0, 8, 9)
+    check(False, "a window longer than the series must fail")
+except ValueError as error:
+    check("no window of 9 units" in str(error), str(error))
+
 # ---- The plan's grids -----------------------------------------------------------------------
 plan = json.load(open(headroom.DEFAULT_PLAN))
 settings = headroom.expand(plan)

@@ -4,7 +4,7 @@
     tools/headroom.py run RUNS --driver BIN [--workers 2] [--plan tools/plans/headroom.json]
     tools/headroom.py status RUNS
     tools/headroom.py analyse RUNS --json data/tasks/headroom.json --figure FIG.png
-    tools/headroom.py held-lift RUNS --learners DIR [DIR ...] --first 41 --last 50 --json OUT
+    tools/headroom.py held-lift RUNS --learners DIR [--references DIR] --first 41 --last 50 --json OUT
 
 `run` expands the plan's settings (a reference policy and a grid of its `reference` fields) into
 one `driver rl` run each, RUNS/out/<flow>/<setting>/ over the flow's developed state
@@ -29,7 +29,8 @@ docs/rl.md, written before the sweep ran.
 `held-lift` re-scores the held agent (the sweep's fixed/stationary run) for the lift campaign's
 metric, the std of Cl within each move: the campaign's stationary reference made 1-unit moves,
 the learners' moves lasted several units. For each learner run in the DIRs (log.jsonl of `driver
-rl`) it takes the run's time-weighted mean move duration over episodes FIRST-LAST and scores the
+rl`; of --references DIR only its random and stationary runs) it takes the run's time-weighted
+mean move duration over episodes FIRST-LAST and scores the
 held agent by the std of Cl within consecutive windows of that length (window_lift_std): the held
 level a learner's endpoint is to be compared with.
 """
@@ -156,44 +157,51 @@ def score_blocks(series, metric, start, end, block):
     return blocks
 
 
-def window_lift_std(series, start, end, length):
-    """The mean over consecutive windows of `length` units from `start` (as many whole ones as fit
-    before `end`) of the (population) std of Cl within each window."""
+def window_lift_std(series, start, end, length, offsets=1):
+    """The mean over consecutive windows of `length` units (as many whole ones as fit between
+    `start` and `end`) of the (population) std of Cl within each window. With offsets > 1 the
+    tiling is repeated from `offsets` starts spread over one window length and every window
+    counts: windows near a multiple of half the shedding period would otherwise all sit at the
+    same phase, and the level would depend on where the tiling began."""
     import numpy as np
     t, cl = series["time"], series["agent_cl"]
     stds = []
-    lo = start
-    while lo + length <= end + 1e-9:
-        inside = (t > lo + 1e-9) & (t <= lo + length + 1e-9)
-        if inside.sum() >= 2:
-            stds.append(float(cl[inside].std()))
-        lo += length
+    for k in range(offsets):
+        lo = start + k * length / offsets
+        while lo + length <= end + 1e-9:
+            inside = (t > lo + 1e-9) & (t <= lo + length + 1e-9)
+            if inside.sum() >= 2:
+                stds.append(float(cl[inside].std()))
+            lo += length
     if not stds:
         raise ValueError(f"no window of {length:g} units in ({start:g}, {end:g}]")
     return float(np.mean(stds))
 
 
-def held_lift(runs, plan, learner_dirs, first, last, json_path):
+def held_lift(runs, plan, learner_dirs, first, last, json_path, reference_dir=None):
     held = next(s for s in expand(plan) if s["flow"] == "fixed" and s["encoder"] == "stationary")
     if not finished(runs, plan, held):
         raise SystemExit(f"headroom: {run_dir(runs, held)} is not finished")
     series = samples(runs, held)
     rows = []
-    for folder in learner_dirs:
-        for log in sorted(Path(folder).glob("*/log.jsonl")):
-            lines = [l for l in read_lines(log) if first <= l["episode"] <= last]
-            moves = [a for l in lines for a in l["actions"]]
-            if not moves:
-                continue
-            durations = [a["t_end"] - a["t_start"] for a in moves]
-            duration = sum(d * d for d in durations) / sum(durations)  # time-weighted
-            endpoint = sum(a["reward_parts"]["lift_std"] * d for a, d in zip(moves, durations)) / sum(
-                durations)
-            level = window_lift_std(series, plan["from"], plan["to"], duration)
-            rows.append({"run": log.parent.name, "source": str(folder), "episodes": [first, last],
-                         "mean_move_duration": duration, "endpoint_lift_std": endpoint,
-                         "held_lift_std_same_windows": level, "ratio_to_held": endpoint / level})
-    windows = {f"{w:g}": window_lift_std(series, plan["from"], plan["to"], w)
+    logs = [log for folder in learner_dirs for log in sorted(Path(folder).glob("*/log.jsonl"))]
+    if reference_dir:
+        logs += [log for log in sorted(Path(reference_dir).glob("*/log.jsonl"))
+                 if log.parent.name.startswith(("random-", "stationary-"))]
+    for log in logs:
+        lines = [l for l in read_lines(log) if first <= l["episode"] <= last]
+        moves = [a for l in lines for a in l["actions"]]
+        if not moves:
+            continue
+        durations = [a["t_end"] - a["t_start"] for a in moves]
+        duration = sum(d * d for d in durations) / sum(durations)  # time-weighted
+        endpoint = sum(a["reward_parts"]["lift_std"] * d for a, d in zip(moves, durations)) / sum(
+            durations)
+        level = window_lift_std(series, plan["from"], plan["to"], duration, offsets=20)
+        rows.append({"run": log.parent.name, "source": str(log.parent.parent), "episodes": [first, last],
+                     "mean_move_duration": duration, "endpoint_lift_std": endpoint,
+                     "held_lift_std_same_windows": level, "ratio_to_held": endpoint / level})
+    windows = {f"{w:g}": window_lift_std(series, plan["from"], plan["to"], w, offsets=20)
                for w in (1, 2, 3.4, 4.5, 6.8, 10)}
     out = {"about": "tools/headroom.py held-lift: the held agent (headroom fixed/stationary, "
                     f"t = {plan['from']}-{plan['to']}) scored by the std of Cl within windows as "
@@ -418,6 +426,7 @@ def main():
     parser.add_argument("--json", help="analyse: where the headroom table goes")
     parser.add_argument("--figure", help="analyse: the figure (PNG)")
     parser.add_argument("--learners", nargs="+", help="held-lift: folders of driver rl runs")
+    parser.add_argument("--references", help="held-lift: a folder whose random and stationary runs count too")
     parser.add_argument("--first", type=int, default=41, help="held-lift: first episode")
     parser.add_argument("--last", type=int, default=50, help="held-lift: last episode")
     args = parser.parse_args()
@@ -431,7 +440,7 @@ def main():
     elif args.action == "held-lift":
         if not args.learners or not args.json:
             parser.error("held-lift needs --learners DIR ... and --json FILE")
-        held_lift(args.runs, plan, args.learners, args.first, args.last, args.json)
+        held_lift(args.runs, plan, args.learners, args.first, args.last, args.json, args.references)
     else:
         if not args.json:
             parser.error("analyse needs --json FILE")

@@ -67,6 +67,8 @@ check(close(headroom.window_lift_std(wave, 0, 8, 4), 1 / math.sqrt(2), 1e-9),
 arch = float(np.sin(2 * np.pi * tt[:20] / 4).std())
 check(close(headroom.window_lift_std(wave, 0, 8, 2), arch, 1e-9) and abs(arch - 0.31) < 0.01,
       "half periods")
+# Whole periods hold whatever their start: tiled from 4 starts, still 1/sqrt(2).
+check(close(headroom.window_lift_std(wave, 0, 8, 4, offsets=4), 1 / math.sqrt(2), 1e-9), "offsets")
 one = headroom.window_lift_std(wave, 0, 8, 8)  # a single window, the whole series
 check(close(one, float(np.sin(2 * np.pi * tt / 4).std())), one)
 try:

@@ -64,7 +64,50 @@ void addRlCommand(CLI::App& app, const CommandLine& commandLine) {
   command->add_flag("--no-plot", options->noPlot, "Do not make the figures");
   command->add_flag("--help-config", options->helpConfig,
                     "Print every config field with its default under --preset and allowed range");
-  command->callback([options, command, commandLine]() {
+  // `driver rl evaluate`: a trained policy's mean action, no noise, scored and logged like
+  // training, from OUT's developed flow or from where a run ended (--from RUN).
+  struct EvaluateOptions {
+    RlOptions run;
+    bool noPlot = false;
+  };
+  auto evaluation = std::make_shared<EvaluateOptions>();
+  CLI::App* evaluate = command->add_subcommand(
+      "evaluate",
+      "Deterministic evaluation: a trained policy (a run's policy.json) by its mean action, no "
+      "noise, logged like training into OUT/evaluate-<run> (or --run-name)");
+  evaluate->add_option("--weights", evaluation->run.weights, "The policy: RUN/policy.json")
+      ->required()
+      ->check(CLI::ExistingFile);
+  evaluate->add_option("--episodes", evaluation->run.episodes, "Episodes to evaluate")
+      ->required()
+      ->check(CLI::Range(1, 100000));
+  evaluate->add_option("--out", evaluation->run.out, "Output folder")->required();
+  evaluate
+      ->add_option("--from", evaluation->run.fromRun,
+                   "Start where this run (RUN folder) ended, its last checkpointed state; "
+                   "default: OUT/developed, made like driver rl's")
+      ->check(CLI::ExistingDirectory);
+  evaluate->add_option("--preset", evaluation->run.preset,
+                       "The task's preset (the trained run's), default reduced");
+  evaluate
+      ->add_option("--config", evaluation->run.configPath,
+                   "JSON overriding the preset's fields (the trained run's config)")
+      ->check(CLI::ExistingFile);
+  evaluate->add_option("--run-name", evaluation->run.runName, "The folder OUT/NAME");
+  evaluate->add_option("--environment", evaluation->run.environment, "openfoam or synthetic");
+  evaluate->add_option("--stall-timeout", evaluation->run.stallTimeout,
+                       "Wall seconds without a new sample before a solver counts as hung");
+  evaluate->add_flag("--resume", evaluation->run.resume, "Continue from its checkpoint");
+  evaluate->add_flag("--no-plot", evaluation->noPlot, "Do not make the figures");
+  evaluate->callback([evaluation, commandLine]() {
+    evaluation->run.encoders = {"evaluate"};
+    evaluation->run.commandLine = commandLine;
+    evaluation->run.plot = !evaluation->noPlot;
+    runRl(evaluation->run);
+  });
+
+  command->callback([options, command, evaluate, commandLine]() {
+    if (evaluate->parsed()) return;  // `driver rl evaluate` ran
     if (options->helpConfig) {
       // The defaults shown are the preset's (--preset), so a user sees what it sets.
       const RlConfig defaults = rlPreset(options->run.preset);

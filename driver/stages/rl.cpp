@@ -78,7 +78,12 @@ Developed prepareDeveloped(const RlConfig& c, const RlOptions& o, std::ostream& 
   return d;
 }
 
-RlResult runRl(const RlOptions& options) {
+RlResult runRl(const RlOptions& given) {
+  RlOptions options = given;
+  // An evaluation's folder is named after the run whose policy it evaluates.
+  if (options.encoders == std::vector<std::string>{"evaluate"} && options.runName.empty() &&
+      !options.weights.empty())
+    options.runName = "evaluate-" + fs::absolute(options.weights).parent_path().filename().string();
   std::ostream& progress = options.progress ? *options.progress : std::cerr;
   if (options.out.empty()) throw ConfigError("rl: --out DIR is required");
   if (options.environment != "openfoam" && options.environment != "synthetic")
@@ -91,6 +96,11 @@ RlResult runRl(const RlOptions& options) {
   std::vector<std::string> encoders = options.encoders;
   if (encoders.empty()) encoders = {"pretrained"};
   for (const std::string& e : encoders) {
+    if (e == "evaluate") {
+      if (encoders.size() != 1 || options.weights.empty())
+        throw ConfigError("rl: encoder evaluate (driver rl evaluate) takes one --weights POLICY");
+      continue;
+    }
     if (e != "pretrained" && e != "baseline" && !isReferencePolicy(e)) {
       std::string allowed = "pretrained, baseline";
       for (const std::string& name : referencePolicyNames()) allowed += ", " + name;
@@ -119,8 +129,12 @@ RlResult runRl(const RlOptions& options) {
                         "' must be a plain folder name other than 'developed'");
   }
 
+  if (!options.fromRun.empty() && encoders != std::vector<std::string>{"evaluate"})
+    throw ConfigError("rl: --from RUN is for driver rl evaluate");
   fs::create_directories(options.out);
-  const Developed developed = prepareDeveloped(config, options, progress);
+  const Developed developed = options.fromRun.empty()
+                                  ? prepareDeveloped(config, options, progress)
+                                  : developedFromRun(options.fromRun, config.window);
   RlResult result;
   for (int k = 0; k < options.repeats; ++k) {
     for (const std::string& encoder : encoders) {

@@ -152,6 +152,11 @@ struct RlOptions {
   // The run's folder OUT/<runName> instead of OUT/<encoder>-seed<seed> (one encoder, one
   // repeat): settings of one reference side by side over the same developed flow.
   std::string runName;
+  // Deterministic evaluation (`driver rl evaluate`, encoder "evaluate"): the policy file `weights`
+  // (a run's policy.json) acts by its mean action, no noise and no update, scored and logged like
+  // training; fromRun: start from that run's last checkpointed state (its env0 case) instead of
+  // OUT/developed.
+  std::string fromRun;
   int envs = 1;  // environments side by side per run
   bool resume = false;
   std::string environment = "openfoam";  // openfoam | synthetic

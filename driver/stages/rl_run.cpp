@@ -89,6 +89,14 @@ class RlRun {
                                                   encoder_ == "pretrained" ? &weights : nullptr,
                                                   o_.weights, c_.ppo, seed_);
     updateRng_.reseed(seed_ * 7919 + 3);
+    if (encoder_ == "evaluate") {
+      evaluated_ = std::make_unique<learning::PerceptionNet<float>>(
+          learning::load_perception_net<float>(o_.weights));
+      if (!evaluated_->has_head(learning::PpoAgent::kPolicyHead))
+        throw ConfigError("rl evaluate: " + o_.weights + " has no '" +
+                          learning::PpoAgent::kPolicyHead +
+                          "' head: give a run's policy.json (driver rl's trained policy)");
+    }
     if (isMovePolicy(encoder_))
       moves_ = makeReferencePolicy(encoder_, c_.reference, factory_.obstaclePosition(),
                                    int(developed_.frames.frames.front().size()));
@@ -116,7 +124,7 @@ class RlRun {
         s.time = developed_.time, s.agentY = developed_.agentY, s.frames = developed_.frames;
         s.rng.reseed(seed_ * 1000003 + std::uint64_t(i) + 1);
         states.push_back(s);
-        factory_.fork(developed_.dir / "case", envDir(i), developed_.time);
+        factory_.fork(developed_.forkFrom(), envDir(i), developed_.time);
       }
     }
     envs_.clear();
@@ -297,7 +305,7 @@ class RlRun {
                   std::vector<learning::Transition>& trajectory) {
     Stopwatch wall;
     FluidEnvironment& env = *envs_[size_t(envIndex)];
-    r.episode = episode, r.env = envIndex, r.std = std;
+    r.episode = episode, r.env = envIndex, r.std = evaluated_ ? 0.0 : std;
     const auto choose = [&](const Mat<float>& window, learning::Rng& rng,
                             learning::Transition& t) -> Eigen::VectorXf {
       Eigen::VectorXf x(2);
@@ -305,6 +313,13 @@ class RlRun {
         x << float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1));
       } else if (encoder_ == "stationary") {
         x << -1.0f, 0.0f;  // a_pos = -1: hold the centreline for minMoveTime
+      } else if (evaluated_) {
+        // The trained policy's mean action: tanh of its head, no noise.
+        const auto batch = learning::stack_windows<float>({window});
+        x = evaluated_->head_infer(learning::PpoAgent::kPolicyHead, evaluated_->hidden_infer(batch))
+                .col(0)
+                .array()
+                .tanh();
       } else {
         const learning::ActionChoice choice = agent_->act(window, std, rng);
         x = choice.action;
@@ -437,6 +452,7 @@ class RlRun {
   learning::StdSchedule schedule_;
   std::unique_ptr<learning::PpoAgent> agent_;
   std::unique_ptr<ReferencePolicy> moves_;  // a reference that chooses its moves (isMovePolicy)
+  std::unique_ptr<learning::PerceptionNet<float>> evaluated_;  // encoder "evaluate": the policy
   learning::Rng updateRng_;
   std::vector<std::unique_ptr<FluidEnvironment>> envs_;
   int done_ = 0;
@@ -449,6 +465,28 @@ class RlRun {
 };
 
 }  // namespace
+
+Developed developedFromRun(const fs::path& run, int window) {
+  fs::path file = run / "checkpoint.json";
+  if (!fs::exists(file)) file = run / "checkpoint.prev.json";
+  if (!fs::exists(file))
+    throw ConfigError("rl evaluate: --from " + run.string() +
+                      " has no checkpoint.json: give a folder of a driver rl run");
+  const json j = readJsonFile(file.string());
+  const json& env = j.at("envs").at(0);
+  Developed d;
+  d.dir = run;
+  d.caseDir = run / "env0";
+  d.time = env.at("time").get<double>();
+  d.agentY = env.at("agentY").get<double>();
+  d.frames.window = window;
+  d.frames.frames = env.at("frames").get<std::vector<std::vector<float>>>();
+  if (int(d.frames.frames.size()) != window)
+    throw ConfigError("rl evaluate: " + file.string() + " holds a window of " +
+                      std::to_string(d.frames.frames.size()) + " frames, the config's is " +
+                      std::to_string(window) + " (give the run's --preset/--config)");
+  return d;
+}
 
 RlRunResult runOneRl(const RlConfig& config, const RlOptions& options, const std::string& encoder,
                      std::uint64_t seed, const Developed& developed, std::ostream& progress) {

@@ -43,7 +43,15 @@ struct Developed {
   std::filesystem::path dir;
   double time = 0, agentY = 0;
   FrameWindow frames;
+  // The case the runs fork: DIR/case, or a run's env0 when they start from its state.
+  std::filesystem::path caseDir;
+  std::filesystem::path forkFrom() const { return caseDir.empty() ? dir / "case" : caseDir; }
 };
+
+// The state a run's last checkpoint holds (its first environment): its env0 case at that time,
+// for runs that start where it ended (`driver rl evaluate --from RUN`). Throws ConfigError naming
+// the file when RUN has no checkpoint or one of another window.
+Developed developedFromRun(const std::filesystem::path& run, int window);
 
 // What a checkpoint keeps of one environment.
 struct EnvState {

@@ -16,7 +16,9 @@
 #include "driver/fluid/case_config.hpp"
 #include "driver/fluid/synthetic_environment.hpp"
 #include "driver/stages/training_data.hpp"
+#include "learning/perception_net.h"
 #include "learning/ppo.h"
+#include "learning/state_dict.h"
 #include "tests/driver/stage_inputs.hpp"
 #include "tests/driver/test_util.hpp"
 
@@ -241,13 +243,13 @@ TEST(RlSynthetic, KlGuardKeepsEveryUpdateWithinOneAndAHalfTargetKl) {
   TempFolder dir;
   const auto run = [&](double targetKl, const std::string& name) {
     const std::string config = dir.path() + "/" + name + ".json";
-    std::ofstream(config) << json{{"episodes", 8},     {"actionsPerEpisode", 10},
-                                  {"window", 10},      {"developTime", 2},
-                                  {"policyLr", 3e-3},  {"minibatch", 10},
-                                  {"ppoEpochs", 10},   {"stdStart", 0.1},
-                                  {"stdEnd", 0.05},    {"targetKl", targetKl},
+    std::ofstream(config) << json{{"episodes", 8},    {"actionsPerEpisode", 10},
+                                  {"window", 10},     {"developTime", 2},
+                                  {"policyLr", 3e-3}, {"minibatch", 10},
+                                  {"ppoEpochs", 10},  {"stdStart", 0.1},
+                                  {"stdEnd", 0.05},   {"targetKl", targetKl},
                                   {"stdEpisodes", 8}}
-                                     .dump();
+                                 .dump();
     RlOptions o = syntheticRlOptions(dir.path() + "/" + name, config);
     runRl(o);
     return readJsonLines(dir.path() + "/" + name + "/baseline-seed0/log.jsonl");
@@ -273,6 +275,76 @@ TEST(RlSynthetic, KlGuardKeepsEveryUpdateWithinOneAndAHalfTargetKl) {
   }
   EXPECT_GT(stopped, 0) << "the guard never acted: the test no longer tests it";
   EXPECT_GT(freeLargest, 1.5 * target) << "without the guard the updates must leave the region";
+}
+
+// `driver rl evaluate`: a trained policy by its mean action, from OUT's developed flow or from
+// where its run ended; deterministic (two evaluations log the same), no noise, no update.
+TEST(RlSynthetic, EvaluationActsByThePolicysMeanAndStartsWhereAsked) {
+  TempFolder dir;
+  const std::string config =
+      writeConfig(dir.path(), {{"episodes", 3}, {"window", 10}, {"developTime", 2}});
+  RlOptions train = syntheticRlOptions(dir.path() + "/train", config);
+  runRl(train);
+  const std::string run = dir.path() + "/train/baseline-seed0";
+  const std::string policy = run + "/policy.json";
+
+  RlOptions evaluate = syntheticRlOptions(dir.path() + "/eval", config);
+  evaluate.encoders = {"evaluate"};
+  evaluate.weights = policy;
+  evaluate.episodes = 2;
+  runRl(evaluate);
+  runRl([&] {
+    RlOptions again = evaluate;
+    again.runName = "again";
+    return again;
+  }());
+  const std::vector<json> log =
+      readJsonLines(dir.path() + "/eval/evaluate-baseline-seed0/log.jsonl");
+  const std::vector<json> again = readJsonLines(dir.path() + "/eval/again/log.jsonl");
+  ASSERT_EQ(log.size(), 2u);
+  ASSERT_EQ(again.size(), 2u);
+  for (size_t k = 0; k < log.size(); ++k) {
+    EXPECT_EQ(log[k].at("actions"), again[k].at("actions"));
+    EXPECT_DOUBLE_EQ(log[k].at("std").get<double>(), 0.0);
+    EXPECT_FALSE(log[k].contains("approx_kl"));  // no update
+  }
+  // The first action is the policy's mean on the developed flow's window, computed here.
+  const json developed = readJsonFile(dir.path() + "/eval/developed/developed.json");
+  const auto frames = developed.at("frames").get<std::vector<std::vector<float>>>();
+  learning::Mat<float> window(Eigen::Index(frames.front().size()), Eigen::Index(frames.size()));
+  for (size_t t = 0; t < frames.size(); ++t)
+    for (size_t i = 0; i < frames[t].size(); ++i)
+      window(Eigen::Index(i), Eigen::Index(t)) = frames[t][i];
+  const learning::PerceptionNet<float> net = learning::load_perception_net<float>(policy);
+  const learning::Mat<float> mean =
+      net.head_infer("policy", net.hidden_infer(learning::stack_windows<float>({window})))
+          .array()
+          .tanh();
+  const ActionBounds bounds = rlPreset("reduced").bounds;
+  const PhysicalAction expected = physicalAction(mean(0, 0), mean(1, 0), bounds);
+  const json& first = log.front().at("actions").front();
+  EXPECT_NEAR(first.at("a_pos").get<double>(), expected.aPos, 1e-6);
+  EXPECT_NEAR(first.at("a_vel").get<double>(), expected.aVel, 1e-6);
+  EXPECT_DOUBLE_EQ(log.front().at("t_start").get<double>(), 2.0);
+
+  // From where the run ended: its last episode's end.
+  RlOptions fromRun = evaluate;
+  fromRun.fromRun = run;
+  fromRun.runName = "from-run";
+  runRl(fromRun);
+  const std::vector<json> trained = readJsonLines(run + "/log.jsonl");
+  const std::vector<json> continued = readJsonLines(dir.path() + "/eval/from-run/log.jsonl");
+  EXPECT_DOUBLE_EQ(continued.front().at("t_start").get<double>(),
+                   trained.back().at("t_end").get<double>());
+
+  // A file without a policy head is refused naming it.
+  RlOptions wrong = evaluate;
+  wrong.weights = dir.path() + "/encoder.json";
+  learning::PerceptionNet<float> encoder(learning::PerceptionConfig{}, 1);
+  learning::save_weights(wrong.weights, encoder);
+  wrong.runName = "wrong";
+  EXPECT_NE(errorOf([&] { runRl(wrong); }).find("encoder.json has no 'policy' head"),
+            std::string::npos);
 }
 
 TEST(RlSynthetic, ResumedRunEqualsUninterruptedRun) {

@@ -92,6 +92,12 @@ check(config["reference"] == {"lag": 8, "gain": 1, "speedMax": 0.2}, config)
 check(config["obstacleMode"] == "random" and config["stopTime"] == plan["to"], config)
 check(config["developTime"] == plan["from"], config)
 check(not next(s for s in settings if s["encoder"] == "periodic")["informed"], "periodic is blind")
+# Each task's driver config (what a learner trains on) has its flow's obstacle.
+for task in plan["tasks"]:
+    text = open(os.path.join(headroom.ROOT, task["config"])).read()
+    task_config = json.loads("\n".join(l.split("//")[0] for l in text.splitlines()))
+    for key, value in plan["flows"][task["flow"]].items():
+        check(task_config.get(key) == value, f"{task['name']}: {key} {task_config.get(key)} != {value}")
 check(follower["informed"], "the follower is informed")
 
 # ---- Selection and verdict on fabricated runs ----------------------------------------------------

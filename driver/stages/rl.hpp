@@ -80,15 +80,23 @@ struct RlConfig {
   std::string stdSchedule = "exponential";
   // PPO's hyper-parameters, documented once in learning/ppo.h; their config fields keep the
   // names of the paper's table (gamma, gaeLambda, clip, ppoEpochs, minibatch, policyLr, ...).
-  learning::PpoHyperParameters ppo;
+  // Here the KL guard is on (targetKl 0.02; the library's default is off): chosen on the
+  // synthetic wake at the paper's budget (data/rl/synthetic-trust-region/summary.json), where it
+  // keeps every update's KL below 0.03 at the same endpoint as without it (0.3543 against 0.3542
+  // over 5 seeds), while without it the late updates' median KL is 0.099 and the largest 0.77.
+  learning::PpoHyperParameters ppo = [] {
+    learning::PpoHyperParameters p;
+    p.target_kl = 0.02;
+    return p;
+  }();
   // Rewards minus the mean reward of every action so far (this episode's included) before GAE:
   // returns of a continuing task at gamma 0.99 are ~100x a reward, far from a fresh value net,
   // and without centring the advantages rank the steps of an episode, not its actions.
   bool centreRewards = true;
-  // How: "cumulative" (the campaigns': the mean of every reward so far, which lags an improving
-  // policy) or "window" (minus the mean, over the std, of the last rewardWindow episodes'
-  // rewards, this one's included).
-  std::string rewardBaseline = "cumulative";
+  // How: "window" (minus the mean, over the std, of the last rewardWindow episodes' rewards,
+  // this one's included) or "cumulative" (the campaigns before the KL guard: the mean of every
+  // reward so far, which lags an improving policy).
+  std::string rewardBaseline = "window";
   int rewardWindow = 10;
   // What an action is rewarded for (driver/stages/rl_reward.hpp): drag (the paper), drag plus the
   // power spent, station keeping, lift fluctuation.

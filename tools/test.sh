@@ -14,4 +14,18 @@ if [ $# -eq 0 ]; then
   export PERCEPTFOAM_FAULT_TABLE_COMPLETE=1
   set -- -LE long
 fi
-ctest --test-dir "$build" --output-on-failure -j "$(nproc)" "$@"
+# The SLURM daemons running now ("pid name"): the suite must leave none of its own behind (the
+# fixture test slurm.stop ends what slurm.start started; a cluster running before stays).
+daemons() { for d in munged slurmctld slurmd; do pgrep -l -x "$d" || true; done | sort; }
+before=$(daemons)
+status=0
+ctest --test-dir "$build" --output-on-failure -j "$(nproc)" "$@" || status=$?
+left=$(comm -13 <(echo "$before") <(daemons))
+if [ -n "$left" ]; then
+  echo "tools/test.sh: the suite left daemons running that it started (pid name):" >&2
+  echo "$left" >&2
+  echo "  slurm.stop (tests/slurm/CMakeLists.txt: tools/slurm-local.sh stop --record) should have" \
+       "stopped them; stop them with: kill $(echo "$left" | cut -d' ' -f1 | tr '\n' ' ')" >&2
+  status=1
+fi
+exit $status

@@ -1,9 +1,17 @@
 # The slurm executor on a real single-node SLURM cluster (Debian's slurm-wlm + munge), started
-# by the fixture test slurm.start (tools/slurm-local.sh; needs root). Label "slurm"; run alone
-# with `tools/test.sh -L slurm`.
+# by the fixture test slurm.start (tools/slurm-local.sh; needs root) and stopped by slurm.stop
+# after the last of them: slurm.start records the daemons it started itself, slurm.stop ends those
+# and only those (a cluster that was running before the suite stays running). Label "slurm"; run
+# alone with `tools/test.sh -L slurm`.
 set(PERCEPTFOAM_SLURM_DIR /tmp/perceptfoam-slurm)
-add_test(NAME slurm.start COMMAND ${PROJECT_SOURCE_DIR}/tools/slurm-local.sh start)
+set(PERCEPTFOAM_SLURM_RECORD ${CMAKE_BINARY_DIR}/slurm-started-by-tests.txt)
+add_test(NAME slurm.start COMMAND ${PROJECT_SOURCE_DIR}/tools/slurm-local.sh start
+                                  --record ${PERCEPTFOAM_SLURM_RECORD})
 set_tests_properties(slurm.start PROPERTIES FIXTURES_SETUP slurm LABELS slurm
+                     ENVIRONMENT "PERCEPTFOAM_SLURM_DIR=${PERCEPTFOAM_SLURM_DIR}")
+add_test(NAME slurm.stop COMMAND ${PROJECT_SOURCE_DIR}/tools/slurm-local.sh stop
+                                 --record ${PERCEPTFOAM_SLURM_RECORD})
+set_tests_properties(slurm.stop PROPERTIES FIXTURES_CLEANUP slurm LABELS slurm
                      ENVIRONMENT "PERCEPTFOAM_SLURM_DIR=${PERCEPTFOAM_SLURM_DIR}")
 set(PERCEPTFOAM_SLURM_ENV "SLURM_CONF=${PERCEPTFOAM_SLURM_DIR}/slurm.conf")
 

@@ -5,8 +5,10 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -129,13 +131,90 @@ std::string goneReason(const LockHolder& h) {
   return "";
 }
 
+// `text` in single quotes for a POSIX shell.
+std::string shellQuoted(const std::string& text) {
+  std::string quoted = "'";
+  for (const char c : text) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return quoted + "'";
+}
+
+// A lock file that does not parse: none is written by this version (a lock appears whole or not
+// at all), so it is an older version's, killed while taking the lock, or a file made by hand.
+std::string unreadableMessage(const std::string& folder, const std::string& path, size_t bytes) {
+  const std::string what = bytes == 0
+                               ? " is empty (0 bytes), not a lock: a driver of an older "
+                                 "version killed while taking the lock leaves one"
+                               : " is not a readable lock (" + std::to_string(bytes) + " bytes)";
+  return path + what + "; check that no process uses " + folder + ", then clear it with: rm " +
+         shellQuoted(path);
+}
+
+// A taker's private record, written whole before link() makes it the lock:
+// F/.perceptfoam.lock.tmp.<pid>.<processStart>.<n>.<host> (n counts the records of one process).
+constexpr const char* kRecordInfix = ".tmp.";
+
+std::string recordPath(const std::string& lockPath, const LockHolder& self, unsigned n) {
+  return lockPath + kRecordInfix + std::to_string(self.pid) + "." +
+         std::to_string(self.processStart) + "." + std::to_string(n) + "." + self.host;
+}
+
+// The taker a record's name stands for; nullopt for any other name.
+std::optional<LockHolder> recordTaker(const std::string& name) {
+  const std::string prefix = std::string(RunLock::kFileName) + kRecordInfix;
+  if (name.rfind(prefix, 0) != 0) return std::nullopt;
+  std::istringstream fields(name.substr(prefix.size()));
+  LockHolder taker;
+  unsigned n = 0;
+  char dot1 = 0, dot2 = 0, dot3 = 0;
+  if (!(fields >> taker.pid >> dot1 >> taker.processStart >> dot2 >> n >> dot3) || dot1 != '.' ||
+      dot2 != '.' || dot3 != '.' || taker.pid <= 0)
+    return std::nullopt;
+  std::getline(fields, taker.host);
+  if (taker.host.empty()) return std::nullopt;
+  return taker;
+}
+
+// Writes `text` to a new private record beside the lock `path` and returns the record's path. On
+// failure no record is left.
+std::string writeRecord(const std::string& path, const LockHolder& self, const std::string& text) {
+  static std::atomic<unsigned> count{0};
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const std::string record = recordPath(path, self, count++);
+    const int fd = ::open(record.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+    if (fd < 0 && errno == EEXIST) continue;
+    if (fd < 0)
+      throw RunLockError(path + ": cannot create the lock (" + systemErrorText(errno) + ")");
+    int failure = writeAllToFd(fd, text);
+    if (failure == 0 && ::fsync(fd) != 0 && errno != EINVAL) failure = errno;
+    if (::close(fd) != 0 && failure == 0) failure = errno;
+    if (failure != 0) {
+      ::unlink(record.c_str());
+      throw RunLockError(path + ": cannot write the lock (" + systemErrorText(failure) + ")");
+    }
+    return record;
+  }
+  throw RunLockError(path + ": cannot create the lock (no free name for its record " +
+                     recordPath(path, self, count) + ")");
+}
+
+// Makes `record` the lock `path` in one step: link() fails (EEXIST) while a lock exists. A
+// failure is checked on the record's link count: over NFS a link whose reply was lost reports
+// an error although it was made. 0, or the error.
+int linkIntoPlace(const std::string& record, const std::string& path) {
+  if (::link(record.c_str(), path.c_str()) == 0) return 0;
+  const int error = errno;
+  struct stat info {};
+  if (::stat(record.c_str(), &info) == 0 && info.st_nlink == 2) return 0;
+  return error;
+}
+
 std::string busyMessage(const std::string& folder, const std::string& path, const LockHolder& h) {
   return folder + " is in use by " + h.describe() + "; wait for it or remove " + path +
          " if that process is gone";
 }
 
-// The lock file's holder; a file that does not parse is re-read for a moment (its creator may be
-// between O_EXCL and the write). nullopt: the file vanished meanwhile.
+// The lock file's holder; a file that does not parse is re-read for a moment (a driver of an older
+// version creates its lock empty and then writes it). nullopt: the file vanished meanwhile.
 struct Reading {
   std::string text;
   std::optional<LockHolder> holder;
@@ -151,6 +230,28 @@ std::optional<Reading> readLock(const std::string& path) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   return r;  // still unreadable after 2 s
+}
+
+// Removes the records of takers on this host that are gone (killed between writing their record
+// and linking it): never a lock, only litter.
+void removeRecordsOfGoneTakers(const std::string& folder) {
+  std::error_code error;
+  for (fs::directory_iterator entry(folder, error), end; !error && entry != end;
+       entry.increment(error)) {
+    const std::optional<LockHolder> taker = recordTaker(entry->path().filename().string());
+    if (taker && !goneReason(*taker).empty()) ::unlink(entry->path().c_str());
+  }
+}
+
+// Test hook: with PERCEPTFOAM_RUN_LOCK_TEST_PAUSE=FILE in the environment, a taker that has
+// written its record and not yet linked it creates FILE and waits while FILE exists (at most 60 s),
+// so that a test can kill it there.
+void pauseInTheWindowForTests() {
+  const char* file = std::getenv("PERCEPTFOAM_RUN_LOCK_TEST_PAUSE");
+  if (file == nullptr || *file == 0) return;
+  std::ofstream(file) << ::getpid() << "\n";
+  for (int k = 0; k < 6000 && fs::exists(file); ++k)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
 }
 
 }  // namespace
@@ -187,28 +288,30 @@ RunLock::RunLock(const std::string& folder, const std::vector<std::string>& comm
   self.processStart = processStat(self.pid).start;
   const std::string text = holderJson(self).dump() + "\n";
 
+  // The record is written whole under a private name, then linked into place: a lock file is
+  // never seen half-written, and a taker killed before the link leaves no lock (only its record,
+  // which the next taker removes). The record's name goes in every case; once linked, the same
+  // file stays as the lock.
+  removeRecordsOfGoneTakers(folder);
+  const std::string record = writeRecord(path, self, text);
+  struct RemoveRecord {
+    const std::string& record;
+    ~RemoveRecord() { ::unlink(record.c_str()); }
+  } removeRecord{record};
+  pauseInTheWindowForTests();
+
   for (int attempt = 0; attempt < 100; ++attempt) {
-    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-    if (fd >= 0) {
-      int failure = writeAllToFd(fd, text);
-      if (failure == 0 && ::fsync(fd) != 0 && errno != EINVAL) failure = errno;
-      if (::close(fd) != 0 && failure == 0) failure = errno;
-      if (failure != 0) {
-        ::unlink(path.c_str());
-        throw RunLockError(path + ": cannot write the lock (" + systemErrorText(failure) + ")");
-      }
+    const int linkError = linkIntoPlace(record, path);
+    if (linkError == 0) {
       folder_ = folder, path_ = path, text_ = text, ownerPid_ = self.pid;
       return;
     }
-    if (errno != EEXIST)
-      throw RunLockError(path + ": cannot create the lock (" + systemErrorText(errno) + ")");
+    if (linkError != EEXIST)
+      throw RunLockError(path + ": cannot create the lock (" + systemErrorText(linkError) + ")");
 
     const std::optional<Reading> found = readLock(path);
     if (!found) continue;  // released meanwhile: try again
-    if (!found->holder)
-      throw RunLockError(path + " exists but is not a readable lock (" +
-                         std::to_string(found->text.size()) + " bytes); remove it if no run uses " +
-                         folder);
+    if (!found->holder) throw RunLockError(unreadableMessage(folder, path, found->text.size()));
     const std::string reason = goneReason(*found->holder);
     if (reason.empty())
       throw RunLockBusy(busyMessage(folder, path, *found->holder), *found->holder);
@@ -311,10 +414,12 @@ void RunLock::refuseIfHeld(const std::string& folder) {
     throw RunLockBusy(busyMessage(folder, lockPath(folder), *h), *h);
 }
 
+bool RunLock::isLockFile(const std::string& name) { return name.rfind(kFileName, 0) == 0; }
+
 void removeFolderContents(const std::string& folder) {
   fs::create_directories(folder);
   for (const fs::directory_entry& entry : fs::directory_iterator(folder))
-    if (entry.path().filename() != RunLock::kFileName) fs::remove_all(entry.path());
+    if (!RunLock::isLockFile(entry.path().filename().string())) fs::remove_all(entry.path());
 }
 
 }  // namespace perceptfoam

@@ -2,8 +2,12 @@
 // OUT/<encoder>-seed<S>, a data-set case OUT/<set>, a pretrain/perceive/sensitivity/validate OUT,
 // a simulated case), so that two invocations pointed at the same folder cannot both write it.
 //
-// Taking the lock on folder F creates F/.perceptfoam.lock with O_CREAT | O_EXCL (atomic, also on
-// NFS and Lustre) holding who took it:
+// Taking the lock on folder F writes who takes it to a private record beside the lock
+// (F/.perceptfoam.lock.tmp.<pid>.<start>.<n>.<host>, created with O_CREAT | O_EXCL), then link()s
+// the record into place as F/.perceptfoam.lock (atomic, also on NFS and Lustre; it fails with
+// EEXIST while a lock exists) and removes the record's name. So a lock file is never seen
+// half-written, and a taker killed before the link leaves no lock, only its record, which the next
+// taker removes once that process is gone. The lock holds:
 //
 //   {"pid": 123, "host": "node12", "started": "2026-12-15T09:30:00Z",
 //    "commandLine": ["driver", "pretrain", "--out", "F"],
@@ -13,7 +17,13 @@
 // since ..., command ...; wait for it or remove F/.perceptfoam.lock if that process is gone"). A
 // lock left by a process that is gone from this host (no such pid, the pid now belongs to another
 // process, or the host rebooted since) is stale: it is taken over with a message. A lock taken on
-// another host cannot be checked from here and counts as held. The destructor removes the file.
+// another host cannot be checked from here and counts as held. A lock file that does not parse
+// (empty: what an older version killed while taking the lock left) is refused with the command
+// that clears it. The destructor removes the file.
+//
+// Test hook: with PERCEPTFOAM_RUN_LOCK_TEST_PAUSE=FILE in the environment, a taker that has
+// written its record and not yet linked it creates FILE and waits while FILE exists (at most 60 s),
+// so that a test can kill it inside that window (tests/faults).
 #pragma once
 
 #include <iosfwd>
@@ -82,6 +92,9 @@ class RunLock {
 
   // F/.perceptfoam.lock
   static std::string lockPath(const std::string& folder);
+  // A file name of the lock's: the lock, a taker's record, a stale lock being moved aside (every
+  // name that starts with .perceptfoam.lock). Not part of a folder's contents.
+  static bool isLockFile(const std::string& name);
   // The holder of `folder`'s lock when one is held by a live (or unverifiable) process; nullopt
   // when there is no lock file or it is stale.
   static std::optional<LockHolder> holder(const std::string& folder);
@@ -95,8 +108,8 @@ class RunLock {
   long ownerPid_ = 0;
 };
 
-// Everything inside `folder` except its lock file is removed (a run that starts afresh in a
-// folder it holds the lock of). A missing folder is created.
+// Everything inside `folder` except its lock files (isLockFile) is removed (a run that starts
+// afresh in a folder it holds the lock of). A missing folder is created.
 void removeFolderContents(const std::string& folder);
 
 // This host's name (gethostname), as written into lock files and manifests.

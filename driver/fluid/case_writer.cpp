@@ -214,11 +214,11 @@ std::string flag(bool value) { return value ? "true" : "false"; }
 nlohmann::json writeCase(const CaseConfig& config, const fs::path& outDir,
                          const CaseWriterOptions& options) {
   // The folder's run lock (run_lock.hpp) is not part of the case: a folder holding only the lock
-  // counts as empty, and a replaced case keeps it.
+  // (and records of takers) counts as empty, and a replaced case keeps it.
   bool hasContent = false;
   if (fs::is_directory(outDir))
     for (const fs::directory_entry& entry : fs::directory_iterator(outDir))
-      hasContent = hasContent || entry.path().filename() != RunLock::kFileName;
+      hasContent = hasContent || !RunLock::isLockFile(entry.path().filename().string());
   else
     hasContent = fs::exists(outDir);
   if (hasContent) {

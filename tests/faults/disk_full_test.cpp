@@ -93,12 +93,16 @@ TEST(DiskFull, SmallWritersFailCleanlyAndKeepThePreviousFile) {
   check("appendJsonLine", contains(error, log + ": cannot append a log line (" + kNoSpace + ")"),
         readText(log) == goodLog);
 
-  // The run lock: refused, no lock file left behind.
+  // The run lock: refused, no lock file (nor the taker's record of it) left behind.
   error = errorOf([&] { RunLock(disk.file("run"), {"driver"}); });
+  bool noLockFiles = true;
+  if (fs::is_directory(disk.file("run")))
+    for (const fs::directory_entry& entry : fs::directory_iterator(disk.file("run")))
+      noLockFiles = noLockFiles && !RunLock::isLockFile(entry.path().filename().string());
   check("RunLock",
         contains(error, "cannot write the lock (" + std::string(kNoSpace) + ")") ||
             contains(error, "cannot create"),
-        !fs::exists(RunLock::lockPath(disk.file("run"))));
+        noLockFiles);
   recordFault("disk full: json, rotation, weights, log, lock writers", runs, survived, lost);
 }
 

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -67,6 +69,41 @@ struct Holder {
   }
 };
 
+// The lock's files in `folder` (the lock, a taker's private record, a stale lock moved aside):
+// every name that starts with .perceptfoam.lock, sorted.
+std::vector<std::string> lockFiles(const std::string& folder) {
+  std::vector<std::string> names;
+  if (!fs::is_directory(folder)) return names;
+  for (const fs::directory_entry& entry : fs::directory_iterator(folder)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(RunLock::kFileName, 0) == 0) names.push_back(name);
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
+const std::vector<std::string> kJustTheLock = {RunLock::kFileName};
+
+// A child process that starts to take the lock of `folder` with the test hook
+// PERCEPTFOAM_RUN_LOCK_TEST_PAUSE set, so that it waits inside the window between writing its
+// record and making it the lock; returns its pid once it is there, -1 if it never got there. Once
+// let go (`signal` removed) the child takes the lock, releases it and exits with 0.
+pid_t takerPausedInTheWindow(const std::string& folder, const std::string& signal) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::setenv("PERCEPTFOAM_RUN_LOCK_TEST_PAUSE", signal.c_str(), 1);
+    try {
+      { RunLock lock(folder, {"taker", "--out", folder}); }  // taken, then released
+      ::_exit(0);
+    } catch (...) {
+      ::_exit(2);
+    }
+  }
+  if (waitUntil([&] { return fs::exists(signal); }, 30)) return pid;
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, nullptr, 0);
+  return -1;
+}
+
 TEST(RunLock, HolderIsWrittenAndTheFileGoesWithTheLock) {
   TempFolder dir;
   const std::string folder = dir.file("out/run");  // created by the lock
@@ -79,15 +116,17 @@ TEST(RunLock, HolderIsWrittenAndTheFileGoesWithTheLock) {
     EXPECT_EQ(j.at("commandLine"), json({"driver", "pretrain", "--out", folder}));
     EXPECT_EQ(j.at("started").get<std::string>().size(), 20u);  // 2026-12-15T09:30:00Z
     ASSERT_TRUE(RunLock::holder(folder).has_value());
+    EXPECT_EQ(lockFiles(folder), kJustTheLock) << "the taker's private record must be gone";
     // The same process again: refused too (a second run in one process is the same mistake).
     EXPECT_THROW(RunLock(folder, {"again"}), RunLockBusy);
+    EXPECT_EQ(lockFiles(folder), kJustTheLock) << "a refused taker must remove its record";
     // A run that starts afresh clears its folder but keeps the lock.
     writeText(folder + "/old/file.txt", "x");
     removeFolderContents(folder);
     EXPECT_FALSE(fs::exists(folder + "/old"));
     EXPECT_TRUE(fs::exists(RunLock::lockPath(folder)));
   }
-  EXPECT_FALSE(fs::exists(RunLock::lockPath(folder)));
+  EXPECT_EQ(lockFiles(folder), std::vector<std::string>{});
   EXPECT_FALSE(RunLock::holder(folder).has_value());
   // Moved locks release once.
   RunLock a(folder, {"a"});
@@ -116,6 +155,7 @@ TEST(RunLock, SecondTakerInAnotherProcessIsRefusedNamingTheFirst) {
   // refuseIfHeld (gen-case --force) refuses the same way; another folder is free.
   EXPECT_EQ(errorOf([&] { RunLock::refuseIfHeld(folder); }), message);
   EXPECT_EQ(errorOf([&] { RunLock(dir.file("other"), {"third"}); }), "(no error)");
+  EXPECT_EQ(lockFiles(folder), kJustTheLock) << "the refused taker's record is left behind";
   const std::string lockText = readText(RunLock::lockPath(folder));
   EXPECT_EQ(first.finish(), 0);
   EXPECT_FALSE(fs::exists(RunLock::lockPath(folder)));
@@ -190,8 +230,70 @@ TEST(RunLock, StaleAndForeignHoldersAreToldApart) {
   writeText(RunLock::lockPath(folder), "{\"pid\": 12");
   EXPECT_EQ(errorOf([&] { RunLock(folder, {"x"}, &messages); }),
             RunLock::lockPath(folder) +
-                " exists but is not a readable lock (10 bytes); remove it if no run uses " +
-                folder);
+                " is not a readable lock (10 bytes); check that no process uses " + folder +
+                ", then clear it with: rm '" + RunLock::lockPath(folder) + "'");
+  EXPECT_EQ(lockFiles(folder), kJustTheLock);
+}
+
+// An empty lock file, as a driver of an older version left it when it was killed between creating
+// its lock and writing it: refused with the command that clears it (quoted for the shell).
+TEST(RunLock, EmptyLockOfAnOlderVersionIsReportedWithTheCommandThatClearsIt) {
+  TempFolder dir;
+  const std::string folder = dir.file("it's a run");
+  fs::create_directories(folder);
+  writeText(RunLock::lockPath(folder), "");
+  const std::string message = errorOf([&] { RunLock(folder, {"x"}); });
+  EXPECT_EQ(message, RunLock::lockPath(folder) +
+                         " is empty (0 bytes), not a lock: a driver of an older version killed "
+                         "while taking the lock leaves one; check that no process uses " +
+                         folder + ", then clear it with: rm '" + dir.file("it'\\''s a run") +
+                         "/.perceptfoam.lock'");
+  EXPECT_EQ(lockFiles(folder), kJustTheLock) << "refused: the empty file stays, nothing is added";
+  // The command it names clears it: the next run takes the folder.
+  ASSERT_TRUE(contains(message, "clear it with: rm '")) << message;
+  const std::string command = message.substr(message.find("rm '"));
+  ASSERT_EQ(std::system(command.c_str()), 0) << command;
+  EXPECT_EQ(errorOf([&] { RunLock(folder, {"x"}); }), "(no error)");
+}
+
+// A taker killed (SIGKILL) inside its window, after writing its record and before making it the
+// lock: no lock is left (a lock is never visible half-written), so the next run takes the folder
+// at once and without a takeover, and it removes the killed taker's record.
+TEST(RunLock, TakerKilledInsideItsWindowLeavesNoLockALaterRunRefuses) {
+  TempFolder dir;
+  const std::string folder = dir.file("run");
+  const pid_t taker = takerPausedInTheWindow(folder, dir.file("in-the-window"));
+  ASSERT_GT(taker, 0) << "the taker never paused between writing its record and taking the lock "
+                         "(PERCEPTFOAM_RUN_LOCK_TEST_PAUSE, driver/core/run_lock.cpp)";
+  ::kill(taker, SIGKILL);
+  ::waitpid(taker, nullptr, 0);
+  const bool noLock = !fs::exists(RunLock::lockPath(folder));
+  EXPECT_TRUE(noLock) << "a lock left by a taker killed inside its window: "
+                      << readText(RunLock::lockPath(folder)).size() << " bytes";
+  std::ostringstream messages;
+  const std::string error = errorOf([&] {
+    RunLock lock(folder, {"later"}, &messages);
+    EXPECT_EQ(lockFiles(folder), kJustTheLock) << "the killed taker's record is left behind";
+  });
+  EXPECT_EQ(error, "(no error)");
+  EXPECT_EQ(messages.str(), "") << "nothing to take over";
+  EXPECT_EQ(lockFiles(folder), std::vector<std::string>{});
+  recordFault("taker killed (SIGKILL) between writing its lock and taking it", 1,
+              noLock && error == "(no error)" ? 1 : 0, 0);
+}
+
+// The hook lets the taker go on once its file is removed: it then holds the lock as usual.
+TEST(RunLock, TakerPausedInsideItsWindowGoesOnToHoldTheLock) {
+  TempFolder dir;
+  const std::string folder = dir.file("run");
+  const std::string signal = dir.file("in-the-window");
+  const pid_t taker = takerPausedInTheWindow(folder, signal);
+  ASSERT_GT(taker, 0);
+  fs::remove(signal);
+  int status = 0;
+  ::waitpid(taker, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  EXPECT_EQ(lockFiles(folder), std::vector<std::string>{}) << "released on exit";
 }
 
 // Eight processes find the same stale lock at once: they take it one at a time, never two.

@@ -39,14 +39,10 @@ class SameFolder : public ::testing::Test {
     return readText(out + "/loss.jsonl") == readText(dir_.file("reference/loss.jsonl")) &&
            readText(out + "/encoder.json") == readText(dir_.file("reference/encoder.json"));
   }
-  // Waits for `lock` to be written whole (its creator's line ends with a newline) while `first`
-  // runs, then stops `first` (SIGSTOP). False if it ended (or 60 s passed) without ever taking
-  // the lock. Only a whole lock: a driver killed between creating its lock and writing it leaves
-  // an empty file, which the next run refuses by name (not what these tests are about).
-  static bool lockWritten(const std::string& lock) {
-    const std::string text = fs::exists(lock) ? readText(lock) : std::string();
-    return !text.empty() && text.back() == '\n';
-  }
+  // Waits for `lock` to exist while `first` runs, then stops `first` (SIGSTOP). False if it ended
+  // (or 60 s passed) without ever taking the lock. A lock that exists is whole: its taker writes
+  // it under a private name and links it into place (run_lock.cpp).
+  static bool lockWritten(const std::string& lock) { return fs::exists(lock); }
   static bool stopOnceLocked(const Launched& first, const std::string& lock) {
     const bool seen = waitUntil(
         [&] {
@@ -104,6 +100,36 @@ TEST_F(SameFolder, LockOfAKilledDriverIsTakenOverByTheNextRun) {
   EXPECT_TRUE(same);
   recordFault("driver killed (SIGKILL), its lock left behind (pretrain)", 1, took && same ? 1 : 0,
               same ? 0 : 1);
+}
+
+// The driver killed (SIGKILL) while it takes its lock, between writing its record and linking it
+// into place (held there by the test hook PERCEPTFOAM_RUN_LOCK_TEST_PAUSE): it leaves no lock, and
+// the next run starts at once, with no takeover, and ends with the undisturbed result.
+TEST_F(SameFolder, DriverKilledWhileTakingItsLockLeavesNoLockTheNextRunRefuses) {
+  const std::string out = dir_.file("run");
+  const std::string signal = dir_.file("in-the-window");
+  ::setenv("PERCEPTFOAM_RUN_LOCK_TEST_PAUSE", signal.c_str(), 1);
+  const Launched first = launchDriver(pretrainArgs(out), dir_.file("first.log"));
+  ::unsetenv("PERCEPTFOAM_RUN_LOCK_TEST_PAUSE");
+  const bool inWindow = waitUntil([&] { return fs::exists(signal); }, 60);
+  ::kill(first.pid, SIGKILL);
+  waitDriver(first);
+  ASSERT_TRUE(inWindow) << "the driver never paused while taking its lock: "
+                        << readText(first.output);
+  const bool noLock = !fs::exists(RunLock::lockPath(out));
+  EXPECT_TRUE(noLock) << "the killed driver left a lock of "
+                      << readText(RunLock::lockPath(out)).size() << " bytes";
+  const DriverResult next = runDriver(pretrainArgs(out), dir_.file("next.log"));
+  const bool started = next.exitCode == 0 && !contains(next.output, "stale lock");
+  bool clean = true;  // no lock file, and no taker's record, is left
+  for (const fs::directory_entry& entry : fs::directory_iterator(out))
+    clean = clean && entry.path().filename().string().rfind(RunLock::kFileName, 0) != 0;
+  const bool same = sameAsReference(out);
+  EXPECT_TRUE(started) << next.exitCode << ": " << next.output;
+  EXPECT_TRUE(clean);
+  EXPECT_TRUE(same);
+  recordFault("driver killed (SIGKILL) while taking its lock (pretrain)", 1,
+              noLock && started && clean && same ? 1 : 0, same ? 0 : 1);
 }
 
 // The driver killed (SIGKILL) at five moments of a pretraining run, chosen by its own progress

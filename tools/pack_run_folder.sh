@@ -46,14 +46,15 @@ for pattern in "${derived[@]}"; do derived_tests+=(! -path "$pattern"); done
 # the packed files does not change the pack either: a run's lock taken and released (the
 # developed flow's folder at every start) or a snapshot plotted.
 find "$dir" -depth -type d | while read -r folder; do
-  newest=$(find "$folder" -mindepth 1 -maxdepth 1 ! -name '*.lock' "${derived_tests[@]}" \
+  newest=$(find "$folder" -mindepth 1 -maxdepth 1 ! -name '*.lock' ! -name '.perceptfoam.lock.*' \
+    "${derived_tests[@]}" \
     -printf '%T@\n' | sort -n | tail -n 1)
   [ -z "$newest" ] || touch -m -d "@$newest" "$folder"
 done
 # Same files, same bytes: sorted names, the files' own times, no owner names.
 archive() {
   tar -cJf "$1" -C "$parent" --sort=name --numeric-owner --exclude-from="$excludes" \
-    --exclude='*.lock' "${derived[@]/#/--exclude=}" "${@:2}"
+    --exclude='*.lock' --exclude='.perceptfoam.lock.*' "${derived[@]/#/--exclude=}" "${@:2}"
 }
 top=()
 for entry in "$dir"/*; do

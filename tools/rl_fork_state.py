@@ -69,8 +69,9 @@ def fork(run, out):
     os.makedirs(developed)
 
     def drop(folder, names):
-        # Other time folders (the restart point is the checkpoint's) and the run's lock.
-        dropped = {".perceptfoam.lock"}
+        # Other time folders (the restart point is the checkpoint's) and the run's lock files
+        # (the lock, a taker's record of it).
+        dropped = {name for name in names if name.startswith(".perceptfoam.lock")}
         if folder == case:
             for name in names:
                 try:

@@ -24,6 +24,8 @@ echo '{}' > "$out/random-seed1/checkpoint.json"; echo '{}' > "$out/random-seed1/
 make_case "$out/random-seed1/snapshots/episode1" 152
 echo '{}' > "$out/summary.json"
 echo held > "$out/random-seed1/.perceptfoam.lock"
+# The record of a taker killed before it linked the lock (driver/core/run_lock.hpp): litter.
+echo held > "$out/random-seed1/.perceptfoam.lock.tmp.123.4567.0.node12"
 
 "$tool" "$out" "$tmp/p1" > /dev/null || fail "pack failed"
 "$tool" "$out" "$tmp/p2" > /dev/null || fail "pack failed"
@@ -63,7 +65,8 @@ for kept in developed/developed.json developed/case/150/U developed/case/50/U de
 done
 for dropped in random-seed1/env0/152 random-seed1/env0/160 random-seed1/env0/postProcessing \
                random-seed1/env0/log.overPimpleDyMFoam developed/case/postProcessing \
-               random-seed1/.perceptfoam.lock random-seed1/snapshots/episode1/152/vorticity \
+               random-seed1/.perceptfoam.lock random-seed1/.perceptfoam.lock.tmp.123.4567.0.node12 \
+               random-seed1/snapshots/episode1/152/vorticity \
                random-seed1/snapshots/episode1/152/C \
                random-seed1/snapshots/episode1/log.postProcess.vorticity; do
   [ ! -e "$b/$dropped" ] || fail "$dropped was packed"

@@ -41,7 +41,8 @@ with tempfile.TemporaryDirectory() as tmp:
           json.dumps({"envs": [{"time": 1615.5, "agentY": -0.0625, "frames": frames}]}))
     case = os.path.join(run, "env0")
     for name in ("0/U", "1605.5/U", "1615.5/U", "1615.5/p", "system/controlDict",
-                 "constant/dynamicMeshDict", "commands", ".perceptfoam.lock"):
+                 "constant/dynamicMeshDict", "commands", ".perceptfoam.lock",
+                 ".perceptfoam.lock.tmp.123.4567.0.node12"):
         touch(os.path.join(case, name), name)
 
     out = os.path.join(tmp, "hold")

@@ -282,6 +282,35 @@ TEST(RunLock, TakerKilledInsideItsWindowLeavesNoLockALaterRunRefuses) {
               noLock && error == "(no error)" ? 1 : 0, 0);
 }
 
+// A taker removes only the records of takers gone from this host: one of another host (which
+// cannot be checked) and one of a live process stay, and so they do when a run clears its folder
+// (removing a record of a taker in its window would fail that taker's link).
+TEST(RunLock, OnlyTheRecordsOfGoneTakersAreRemoved) {
+  TempFolder dir;
+  const std::string folder = dir.file("run");
+  fs::create_directories(folder);
+  pid_t dead = ::fork();
+  if (dead == 0) ::_exit(0);
+  ::waitpid(dead, nullptr, 0);
+  const std::string lock = RunLock::lockPath(folder);
+  const std::string gone = lock + ".tmp." + std::to_string(dead) + ".0.0." + lockHostName();
+  const std::string live = lock + ".tmp.1.0.3." + lockHostName();  // pid 1: init, alive
+  const std::string foreign = lock + ".tmp." + std::to_string(dead) + ".0.0.some-other.node";
+  for (const std::string& record : {gone, live, foreign}) writeText(record, "{}");
+  {
+    RunLock taken(folder, {"x"});
+    EXPECT_FALSE(fs::exists(gone));
+    EXPECT_TRUE(fs::exists(live));
+    EXPECT_TRUE(fs::exists(foreign));
+    writeText(folder + "/result.txt", "x");
+    removeFolderContents(folder);
+    EXPECT_FALSE(fs::exists(folder + "/result.txt"));
+    EXPECT_TRUE(fs::exists(lock) && fs::exists(live) && fs::exists(foreign));
+  }
+  EXPECT_FALSE(fs::exists(lock));
+  EXPECT_TRUE(fs::exists(live) && fs::exists(foreign)) << "released: the others' records stay";
+}
+
 // The hook lets the taker go on once its file is removed: it then holds the lock as usual.
 TEST(RunLock, TakerPausedInsideItsWindowGoesOnToHoldTheLock) {
   TempFolder dir;

@@ -42,17 +42,16 @@ class SameFolder : public ::testing::Test {
   // Waits for `lock` to exist while `first` runs, then stops `first` (SIGSTOP). False if it ended
   // (or 60 s passed) without ever taking the lock. A lock that exists is whole: its taker writes
   // it under a private name and links it into place (run_lock.cpp).
-  static bool lockWritten(const std::string& lock) { return fs::exists(lock); }
   static bool stopOnceLocked(const Launched& first, const std::string& lock) {
     const bool seen = waitUntil(
         [&] {
-          if (lockWritten(lock)) return true;
+          if (fs::exists(lock)) return true;
           siginfo_t info{};  // ended? (WNOWAIT: left for waitDriver to reap)
           return ::waitid(P_PID, id_t(first.pid), &info, WEXITED | WNOHANG | WNOWAIT) == 0 &&
                  info.si_pid == first.pid;
         },
         60);
-    if (!seen || !lockWritten(lock)) return false;
+    if (!seen || !fs::exists(lock)) return false;
     ::kill(first.pid, SIGSTOP);
     return true;
   }

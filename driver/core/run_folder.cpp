@@ -1,6 +1,8 @@
 #include "driver/core/run_folder.hpp"
 
+#include <algorithm>
 #include <filesystem>
+#include <regex>
 
 #include "driver/core/file_util.hpp"
 #include "driver/core/manifest.hpp"
@@ -35,10 +37,23 @@ bool RunFolder::hasCheckpoint() const {
   return fs::exists(file("checkpoint.json")) || fs::exists(file("checkpoint.prev.json"));
 }
 
-void RunFolder::refuseCheckpoint() const {
+void RunFolder::refuseCheckpoint(const std::vector<std::string>& finished) const {
   if (hasCheckpoint())
     throw TrainingError(dir_ + " already holds a checkpoint (" + stage_ +
                         "); pass --resume to continue it, or choose another --out");
+  if (finished.empty() || !fs::is_directory(dir_)) return;
+  std::vector<std::regex> patterns;
+  for (const std::string& pattern : finished) patterns.emplace_back(pattern);
+  std::vector<std::string> names;
+  for (const fs::directory_entry& entry : fs::directory_iterator(dir_))
+    names.push_back(entry.path().filename().string());
+  std::sort(names.begin(), names.end());
+  for (const std::regex& pattern : patterns)  // the first pattern's file is named first
+    for (const std::string& name : names)
+      if (std::regex_match(name, pattern))
+        throw TrainingError(dir_ + " holds the final files of a " + stage_ + " run (" + name +
+                            ") and no checkpoint to resume; choose another --out, or delete " +
+                            dir_ + " to run it again");
 }
 
 json RunFolder::readCheckpoint(std::ostream& progress, std::string& used) const {

@@ -41,16 +41,20 @@ class RunFolder {
   std::string file(const std::string& name) const;  // RUN/name
 
   bool hasCheckpoint() const;  // checkpoint.json or checkpoint.prev.json exists
-  // Throws TrainingError "<RUN> already holds a checkpoint (<stage>); pass --resume to continue
-  // it, or choose another --out" when hasCheckpoint().
-  void refuseCheckpoint() const;
+  // A fresh run's check, before it changes anything in RUN. Throws TrainingError "<RUN> already
+  // holds a checkpoint (<stage>); pass --resume to continue it, or choose another --out" when
+  // hasCheckpoint(). A stage whose finished run leaves no checkpoint (perceive) names its final
+  // files in `finished` (regular expressions of file names): one of them in RUN throws "<RUN>
+  // holds the final files of a <stage> run (<file>) and no checkpoint to resume; choose another
+  // --out, or delete <RUN> to run it again".
+  void refuseCheckpoint(const std::vector<std::string>& finished = {}) const;
   // The checkpoint to resume from; `used` receives the file read. Throws TrainingError when there
   // is none ("<RUN>: --resume needs a checkpoint.json (or checkpoint.prev.json), there is none")
   // or neither is readable.
   nlohmann::json readCheckpoint(std::ostream& progress, std::string& used) const;
   void writeCheckpoint(nlohmann::json checkpoint) const;
   // Removes checkpoint.json and checkpoint.prev.json: for a stage whose final files leave nothing
-  // to resume (perceive), so that the same command can run into the folder again.
+  // to resume (perceive; a fresh run then refuses the folder by its final files).
   void discardCheckpoints() const;
 
   // Rewrites RUN/name keeping the lines for which `keep` is true, then `extra` (a resume: the

@@ -32,6 +32,9 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kEvaluationBatch = 256;
 const char* kHead = "perception";
 const char* kCheckpointFormat = "perceptfoam perceive checkpoint v1";
+// What a finished run leaves (its checkpoint is discarded): a fresh run refuses a folder with one.
+const std::vector<std::string> kFinishedFiles = {"summary\\.json", "predictions\\.json",
+                                                 ".+_seed[0-9]+\\.json"};
 
 // JSON has no infinity: an agent's "not yet" minimum travels as null.
 json finiteOrNull(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
@@ -120,6 +123,7 @@ std::vector<Agent> makeAgents(const PerceiveConfig& c, const PerceiveOptions& op
                                               ? learning::Standardisation<float>::fit(d.train.p)
                                               : agents.front().net->encoder.standardisation;
   agents.push_back(std::move(baseline));
+  for (Agent& a : agents) a.net->label_standardisation = labelStandardisation(d, c.head.back());
   const double encoderRate = c.encoderLearningRate > 0 ? c.encoderLearningRate : c.learningRate;
   for (Agent& a : agents) {
     std::vector<learning::ParamGroup<float>> groups;
@@ -270,7 +274,7 @@ PerceiveConfig resolveConfig(const PerceiveOptions& options, const RunFolder& ru
                               : loadPerceiveConfig(options.configPath);
   if (options.seeds > 0) config.seeds = options.seeds;
   if (!options.resume) {
-    run.refuseCheckpoint();
+    run.refuseCheckpoint(kFinishedFiles);
   } else {
     checkpoint = run.readCheckpoint(progress, checkpointUsed);
     const PerceiveConfig saved = parsePerceiveConfig(checkpoint.at("config"), checkpointUsed);

@@ -143,6 +143,11 @@ class PerceptionNet {
 
   SpatialEncoder<T> encoder;
   GRU<T> gru;
+  // The standardisation of the labels the net's one head learns (perceive's standardiseLabels):
+  // in the labels' units an output is y * std + mean. Empty vectors: none known (files of before
+  // it was saved; pretraining and policy nets). In the weights file as the state_dict tensors
+  // label_mean and label_std, shape [outputs of the head].
+  Standardisation<T> label_standardisation;
 
  private:
   static NamedParameters<T> prefixed(const std::string& prefix, const NamedParameters<T>& in);

@@ -21,6 +21,10 @@ namespace {
 // readers of before (it is what they load).
 const char* const kInputMean = "input_mean";
 const char* const kInputStd = "input_std";
+// The labels' standardisation of the net's one head (PerceptionNet::label_standardisation), shape
+// [outputs]: present only in the files of nets that learned standardised labels.
+const char* const kLabelMean = "label_mean";
+const char* const kLabelStd = "label_std";
 
 std::string shape_string(const std::vector<int>& shape) {
   std::string s = "[";
@@ -119,7 +123,9 @@ void load_state_dict(const nlohmann::json& j, const NamedParameters<T>& params,
     }
   }
   for (const auto& [name, value] : j.items()) {
-    if (name == "meta" || name == kInputMean || name == kInputStd || expected.count(name)) continue;
+    if (name == "meta" || name == kInputMean || name == kInputStd || name == kLabelMean ||
+        name == kLabelStd || expected.count(name))
+      continue;
     if (only.empty()) problems.push_back("unexpected tensor '" + name + "'");
   }
   if (!problems.empty()) {
@@ -238,8 +244,49 @@ nlohmann::json net_to_json(PerceptionNet<T>& net) {
   const Standardisation<T>& s = net.encoder.standardisation;
   j[kInputMean] = tensor_to_json(RowMat<T>(s.mean), {taps});
   j[kInputStd] = tensor_to_json(RowMat<T>(s.std), {taps});
+  const Standardisation<T>& labels = net.label_standardisation;
+  if (labels.mean.size() > 0) {
+    const int outputs = static_cast<int>(labels.mean.size());
+    j[kLabelMean] = tensor_to_json(RowMat<T>(labels.mean), {outputs});
+    j[kLabelStd] = tensor_to_json(RowMat<T>(labels.std), {outputs});
+  }
   return j;
 }
+
+namespace {
+
+// The file's label_mean / label_std when it has them and the load takes its one head; `kept`
+// (the net's own) otherwise. Errors name the file and the tensor.
+template <typename T>
+Standardisation<T> label_standardisation_of(const nlohmann::json& j, const PerceptionNet<T>& net,
+                                            const std::string& source,
+                                            const std::vector<std::string>& only,
+                                            const Standardisation<T>& kept) {
+  const bool has_mean = j.contains(kLabelMean), has_std = j.contains(kLabelStd);
+  if (!has_mean && !has_std) return kept;
+  if (has_mean != has_std)
+    throw std::runtime_error(source + ": tensor '" + (has_mean ? kLabelMean : kLabelStd) +
+                             "' without '" + (has_mean ? kLabelStd : kLabelMean) + "'");
+  const auto& heads = net.config().heads;
+  if (heads.size() != 1)
+    throw std::runtime_error(source + ": tensors 'label_mean' / 'label_std' belong to a net of " +
+                             "one head; this one has " + std::to_string(heads.size()));
+  if (!only.empty() && !in_scope(heads.front().name + ".x", only)) return kept;
+  const int outputs = heads.front().sizes.back();
+  RowMat<T> mean, std;
+  tensor_from_json(j.at(kLabelMean), {outputs}, mean, source + ": tensor '" + kLabelMean + "'");
+  tensor_from_json(j.at(kLabelStd), {outputs}, std, source + ": tensor '" + kLabelStd + "'");
+  for (Eigen::Index i = 0; i < std.size(); ++i)
+    if (!(std(i) > 0))
+      throw std::runtime_error(source + ": tensor 'label_std' value " + std::to_string(i) +
+                               " is not positive");
+  Standardisation<T> labels;
+  labels.mean = mean.col(0);
+  labels.std = std.col(0);
+  return labels;
+}
+
+}  // namespace
 
 template <typename T>
 void load_net_json(const nlohmann::json& j, PerceptionNet<T>& net, const std::string& source,
@@ -279,8 +326,11 @@ void load_net_json(const nlohmann::json& j, PerceptionNet<T>& net, const std::st
       throw std::runtime_error(source + ": meta.standardisation is incomplete (" + e.what() + ")");
     }
   }
+  const Standardisation<T> labels =
+      label_standardisation_of(j, net, source, options.only, net.label_standardisation);
   load_state_dict(j, net.parameters(), source, options.only);  // throws before changing anything
   net.encoder.standardisation = standardisation;
+  net.label_standardisation = labels;
 }
 
 template <typename T>

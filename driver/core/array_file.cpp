@@ -50,6 +50,10 @@ void writeFile(const std::string& file, const std::string& format, const nlohman
     if (!set.valid() || (a.rows > 0 && H5Dwrite(set.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL,
                                                 H5P_DEFAULT, a.values.data()) < 0))
       throw DataSetError("dataset '" + a.name + "' (" + hdf5Message() + ")");
+    for (const auto& [name, value] : a.attributes)
+      if (!writeStringAttribute(set.get(), name.c_str(), value))
+        throw DataSetError("dataset '" + a.name + "': attribute '" + name + "' (" + hdf5Message() +
+                           ")");
   }
   for (const auto& [name, value] :
        {std::pair<const char*, std::string>{"format", format}, {"manifest", manifest.dump(2)}})

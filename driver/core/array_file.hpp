@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace perceptfoam {
@@ -16,6 +17,8 @@ struct NamedArray {
   std::size_t rows = 0, cols = 0;  // cols 0: a 1-D array of `rows` values
   std::vector<double> values;      // row-major, rows * max(cols, 1) values
   bool float32 = true;             // stored as float32 (else float64)
+  // String attributes of the dataset (name, value), e.g. {"units", "label"}.
+  std::vector<std::pair<std::string, std::string>> attributes = {};
 };
 
 // Writes `path` atomically (path.tmp, then rename). Throws DataSetError naming the file.

@@ -14,7 +14,33 @@ using nlohmann::json;
 
 namespace {
 constexpr int kBatch = 256;  // windows (or frames) per forward
+
+// A head's dataset: in the labels' units (`units` "label") where the weights carry the labels'
+// standardisation (label_mean, label_std), as the head outputs it ("standardised") otherwise.
+NamedArray headArray(const learning::PerceptionNet<float>& net, const learning::HeadSpec& spec,
+                     size_t rows) {
+  NamedArray a{"heads/" + spec.name, rows, size_t(spec.sizes.back()), {}, true, {}};
+  const learning::Standardisation<float>& labels = net.label_standardisation;
+  if (labels.mean.size() == 0) {
+    a.attributes.push_back({"units", "standardised"});
+  } else {
+    const std::vector<double> mean(labels.mean.data(), labels.mean.data() + labels.mean.size());
+    const std::vector<double> std(labels.std.data(), labels.std.data() + labels.std.size());
+    a.attributes.push_back({"units", "label"});
+    a.attributes.push_back({"label_standardisation", json{{"mean", mean}, {"std", std}}.dump()});
+  }
+  return a;
 }
+
+// The head's outputs y (outputs, B) in the labels' units: y * label_std + label_mean.
+learning::Mat<float> inLabelUnits(const learning::PerceptionNet<float>& net,
+                                  learning::Mat<float> y) {
+  const learning::Standardisation<float>& labels = net.label_standardisation;
+  if (labels.mean.size() == 0) return y;
+  return ((y.array().colwise() * labels.std.array()).colwise() + labels.mean.array()).matrix();
+}
+
+}  // namespace
 
 InferResult runInfer(const InferOptions& o) {
   if (o.weights.empty() || o.data.empty() || o.out.empty())
@@ -33,11 +59,11 @@ InferResult runInfer(const InferOptions& o) {
   for (int s = 0; s + o.window <= series.frames(); s += o.stride) starts.push_back(s);
   const size_t n = starts.size();
   const size_t hidden = size_t(net.config().hidden);
-  NamedArray time{"time", n, 0, {}, false}, start{"window_start", n, 0, {}, false};
-  NamedArray h{"h", n, hidden, {}, true};
+  NamedArray time{"time", n, 0, {}, false, {}}, start{"window_start", n, 0, {}, false, {}};
+  NamedArray h{"h", n, hidden, {}, true, {}};
   std::vector<NamedArray> heads;
   for (const learning::HeadSpec& spec : net.config().heads)
-    heads.push_back({"heads/" + spec.name, n, size_t(spec.sizes.back()), {}, true});
+    heads.push_back(headArray(net, spec, n));
   for (size_t i = 0; i < n; i += kBatch) {
     const std::vector<int> part(starts.begin() + long(i),
                                 starts.begin() + long(std::min(n, i + kBatch)));
@@ -49,7 +75,8 @@ InferResult runInfer(const InferOptions& o) {
       for (size_t k = 0; k < hidden; ++k) h.values.push_back(hb(long(k), long(b)));
     }
     for (size_t j = 0; j < heads.size(); ++j) {
-      const learning::Mat<float> y = net.head_infer(net.config().heads[j].name, hb);
+      const learning::Mat<float> y =
+          inLabelUnits(net, net.head_infer(net.config().heads[j].name, hb));
       for (long b = 0; b < y.cols(); ++b)
         for (long k = 0; k < y.rows(); ++k) heads[j].values.push_back(y(k, b));
     }
@@ -58,7 +85,7 @@ InferResult runInfer(const InferOptions& o) {
   for (NamedArray& a : heads) arrays.push_back(std::move(a));
   if (o.latents) {
     const size_t frames = size_t(series.frames()), latent = size_t(net.config().latent_size());
-    NamedArray z{"z", frames, latent, {}, true};
+    NamedArray z{"z", frames, latent, {}, true, {}};
     z.values.reserve(frames * latent);
     for (size_t f = 0; f < frames; f += kBatch) {
       const long count = long(std::min(frames - f, size_t(kBatch)));
@@ -67,7 +94,7 @@ InferResult runInfer(const InferOptions& o) {
         for (long k = 0; k < zb.rows(); ++k) z.values.push_back(zb(k, b));
     }
     arrays.push_back(std::move(z));
-    arrays.push_back({"frame_time", frames, 0, series.time, false});
+    arrays.push_back({"frame_time", frames, 0, series.time, false, {}});
   }
   json manifest =
       makeManifest({{"window", o.window}, {"stride", o.stride}}, std::nullopt, o.commandLine);

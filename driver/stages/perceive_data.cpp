@@ -160,4 +160,11 @@ PerceiveData loadPerceiveData(const PerceiveConfig& c, const PerceiveOptions& op
   return d;
 }
 
+learning::Standardisation<float> labelStandardisation(const PerceiveData& d, int outputs) {
+  learning::Standardisation<float> s;
+  s.mean = learning::Vec<float>::Constant(outputs, float(d.labelMean));
+  s.std = learning::Vec<float>::Constant(outputs, float(d.labelStd));
+  return s;
+}
+
 }  // namespace perceptfoam

@@ -8,6 +8,7 @@
 
 #include "driver/stages/perceive.hpp"
 #include "driver/stages/training_data.hpp"
+#include "learning/perception_net.h"
 
 namespace perceptfoam {
 
@@ -49,5 +50,10 @@ struct PerceiveData {
 // and its validation slice lie in time: [0, split) trains, [split, labelled) selects, and no window
 // of one holds a frame or a label of the other. Throws TrainingError naming the file and the field.
 PerceiveData loadPerceiveData(const PerceiveConfig& c, const PerceiveOptions& options);
+
+// The labels' standardisation of the head (labelMean, labelStd: the identity without
+// standardiseLabels), `outputs` values each: what the weights files carry (label_mean, label_std)
+// so that `driver infer` writes the head's outputs in the labels' units.
+learning::Standardisation<float> labelStandardisation(const PerceiveData& d, int outputs);
 
 }  // namespace perceptfoam

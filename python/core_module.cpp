@@ -88,18 +88,27 @@ PYBIND11_MODULE(_core, m) {
     }
   });
 
+  // A config file as the driver reads its own (comments allowed): ValueError naming the file when
+  // it cannot be opened or is not JSON.
+  m.def(
+      "read_config_file",
+      [](const std::string& path) { return fromJson(perceptfoam::config_value::readFile(path)); },
+      py::arg("path"), "-> the JSON value of a config file (comments allowed)");
+
   py::class_<RlTaskEnvironment>(m, "TaskEnvironment")
-      .def(py::init([](const std::string& configJson) {
+      .def(py::init([](const std::string& configJson, const std::string& source) {
              const nlohmann::json j = nlohmann::json::parse(configJson);
-             return new RlTaskEnvironment(
-                 perceptfoam::parseRlTaskEnvironmentConfig(j, "perceptfoam.make config"));
+             return new RlTaskEnvironment(perceptfoam::parseRlTaskEnvironmentConfig(j, source));
            }),
-           py::arg("config_json"))
+           py::arg("config_json"), py::arg("source") = "perceptfoam.make config",
+           "`source` (the config file, or \"perceptfoam.make config\") names it in errors")
       .def("reset", &reset, py::arg("restore_developed"),
            "-> (window, info): the episode's first state")
       .def("step", &step, py::arg("x0"), py::arg("x1"),
            "-> (window, reward, truncated, info): one action in policy units")
-      .def("close", &RlTaskEnvironment::close)
+      .def("close", &RlTaskEnvironment::close,
+           "stops the flow and releases OUT/<name>'s lock; reset and step then raise")
+      .def_property_readonly("closed", &RlTaskEnvironment::closed)
       .def_property_readonly("time", &RlTaskEnvironment::time)
       .def_property_readonly("agent_y", &RlTaskEnvironment::agentY)
       .def_property_readonly("folder",

@@ -81,8 +81,17 @@ RlTaskEnvironment::~RlTaskEnvironment() { close(); }
 
 int RlTaskEnvironment::taps() { return CaseConfig{}.nTaps; }
 
+namespace {
+void refuseClosed(const RlTaskEnvironment& env, const char* call) {
+  if (env.closed())
+    throw std::logic_error("perceptfoam: " + std::string(call) + " on a closed environment (" +
+                           env.folder().string() + "); make a new one to go on");
+}
+}  // namespace
+
 std::vector<std::vector<float>> RlTaskEnvironment::reset(bool restoreDeveloped,
                                                          std::ostream& progress) {
+  refuseClosed(*this, "reset()");
   if (!env_) {
     const RlOptions options = rlOptionsOf(config_);
     developed_ = prepareDeveloped(config_.task, options, progress);
@@ -109,6 +118,7 @@ std::vector<std::vector<float>> RlTaskEnvironment::reset(bool restoreDeveloped,
 }
 
 RlTaskStep RlTaskEnvironment::step(double x0, double x1) {
+  refuseClosed(*this, "step()");
   if (!env_ || actions_ < 0) throw std::logic_error("perceptfoam: step() before reset()");
   if (actions_ >= config_.task.actionsPerEpisode)
     throw std::logic_error("perceptfoam: the episode ended after " +
@@ -135,6 +145,8 @@ void RlTaskEnvironment::close() {
   if (env_) env_->close();
   env_.reset();
   actions_ = -1;
+  lock_.release();
+  closed_ = true;
 }
 
 }  // namespace perceptfoam

@@ -62,7 +62,10 @@ class RlTaskEnvironment {
   // One action (x0: the position, x1: the speed, policy units). Throws std::logic_error before
   // reset() or after the episode's last action, SolverError when the solver fails.
   RlTaskStep step(double x0, double x1);
+  // Stops the flow and releases OUT/<name>'s lock (another environment may take the name); reset()
+  // and step() then throw std::logic_error. Closing again does nothing.
   void close();
+  bool closed() const { return closed_; }
 
   double time() const { return env_ ? env_->time() : 0.0; }
   double agentY() const { return env_ ? env_->agentY() : 0.0; }
@@ -80,6 +83,7 @@ class RlTaskEnvironment {
   std::unique_ptr<FluidEnvironment> env_;
   FrameWindow frames_;
   int actions_ = -1;  // actions of this episode; -1 before the first reset
+  bool closed_ = false;
 };
 
 }  // namespace perceptfoam

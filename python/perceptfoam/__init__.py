@@ -34,7 +34,9 @@ without it, the same methods and a small Box with shape, low, high, dtype, sampl
 """
 
 import json
+import os
 import tempfile
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -87,10 +89,10 @@ class FlowEnv(_Base):
     metadata = {"render_modes": []}
     render_mode = None
 
-    def __init__(self, config=None):
+    def __init__(self, config=None, *, source="perceptfoam.make config"):
         config = dict(config or {})
         config.setdefault("out", tempfile.mkdtemp(prefix="perceptfoam-"))
-        self._task = _core.TaskEnvironment(json.dumps(config))
+        self._task = _core.TaskEnvironment(json.dumps(config), source)
         self.config = self._task.config
         self.actions_per_episode = self._task.actions_per_episode
         self.observation_space = Box(-np.inf, np.inf, (self._task.window, _core.TaskEnvironment.taps),
@@ -120,7 +122,13 @@ class FlowEnv(_Base):
         obs, reward, truncated, info = self._task.step(float(action[0]), float(action[1]))
         return obs, reward, False, truncated, info
 
+    @property
+    def closed(self):
+        """True after close(): the flow is stopped and OUT/<name> is free for another environment."""
+        return self._task.closed
+
     def close(self):
+        """Stops the flow and releases OUT/<name>/.perceptfoam.lock; reset and step then raise."""
         self._task.close()
 
     def __enter__(self):
@@ -130,11 +138,32 @@ class FlowEnv(_Base):
         self.close()
 
 
+def _read_config_file(path):
+    """The JSON object of a config file, read as `driver` reads its config files (comments
+    allowed). Errors name the file: FileNotFoundError, ValueError for invalid JSON or a value that
+    is not an object of fields."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(2, "perceptfoam.make: no such config file", path)
+    config = _core.read_config_file(path)  # ValueError "<path>: not valid JSON: ..."
+    if not isinstance(config, dict):
+        kind = {list: "array", str: "string", bool: "true/false", int: "number", float: "number",
+                type(None): "null"}.get(type(config), type(config).__name__)
+        raise ValueError(f"{path}: the configuration must be a JSON object of fields "
+                         f'({{"environment": ..., "out": ...}}), not a JSON {kind}')
+    return config
+
+
 def make(config=None, **fields):
-    """A FlowEnv from a dict (or the path of a JSON file) and keyword fields over it."""
-    if isinstance(config, str):
-        with open(config) as f:
-            config = json.load(f)
+    """A FlowEnv from a dict (or the path of a JSON file, comments allowed) and keyword fields
+    over it."""
+    source = "perceptfoam.make config"
+    if isinstance(config, (str, os.PathLike)):
+        source = os.fspath(config)
+        config = _read_config_file(config)
+    elif config is not None and not isinstance(config, Mapping):
+        raise TypeError("perceptfoam.make: config must be a dict of fields or the path of a JSON "
+                        f"file, not a {type(config).__name__}")
     merged = dict(config or {})
     merged.update(fields)
-    return FlowEnv(merged)
+    return FlowEnv(merged, source=source)

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <sstream>
 
 #include "driver/core/array_file.hpp"
@@ -608,6 +609,49 @@ TEST(Perceive, ResumeChecksItsInputs) {
   EXPECT_TRUE(runPerceive(o).finished);
 }
 
+// Every file of a folder (name -> contents), its lock file included.
+std::map<std::string, std::string> folderContents(const std::string& dir) {
+  std::map<std::string, std::string> files;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(dir))
+    if (entry.is_regular_file())
+      files[std::filesystem::relative(entry.path(), dir).string()] =
+          readText(entry.path().string());
+  return files;
+}
+
+// A finished run leaves its final files and no checkpoint (pretrain and rl keep theirs, which
+// refuses a fresh run): a fresh run into its folder, with another config, is refused naming the
+// folder and the way on, before it changes anything in it.
+TEST(Perceive, AFreshRunRefusesAFinishedFolderAndChangesNothingInIt) {
+  TempFolder folder;
+  std::ostringstream log;
+  const std::string weights = pretrainOnWaves(folder, log);
+  PerceiveOptions o = perceiveOnWaves(folder, log, {});
+  o.pretrained = parsePretrainedAgents({weights});
+  o.out = folder.file("run");
+  ASSERT_TRUE(runPerceive(o).finished);
+  ASSERT_FALSE(std::filesystem::exists(folder.file("run/checkpoint.json")));
+  const auto before = folderContents(o.out);
+  ASSERT_TRUE(before.count("summary.json") && before.count("baseline_seed1.json"));
+
+  o.pretrained.clear();  // another run: the baseline alone, two seeds
+  o.configPath = perceiveOnWaves(folder, log, {{"seeds", 2}}).configPath;
+  const std::string error = errorOf([&] { runPerceive(o); });
+  EXPECT_EQ(error, o.out +
+                       " holds the final files of a perceive run (summary.json) and no checkpoint "
+                       "to resume; choose another --out, or delete " +
+                       o.out + " to run it again");
+  EXPECT_EQ(folderContents(o.out), before);
+
+  // What is left of a run whose summary was never written (its weights) is refused too.
+  std::filesystem::remove(folder.file("run/summary.json"));
+  std::filesystem::remove(folder.file("run/predictions.json"));
+  EXPECT_NE(errorOf([&] { runPerceive(o); }).find("a perceive run (baseline_seed1.json)"),
+            std::string::npos);
+  std::filesystem::remove_all(o.out);  // deleted: the same command runs
+  EXPECT_TRUE(runPerceive(o).finished);
+}
+
 TEST(Perceive, EachTargetFollowsItsDefinitionAndIsLearned) {
   TempFolder folder;
   writeWave(folder.file("train.h5"), 600, 0.3);
@@ -667,6 +711,30 @@ TEST(Perceive, EachTargetFollowsItsDefinitionAndIsLearned) {
     // signal is the perception study's question, not this test's.)
     const double labelStd = summary["target"]["labelStd"];
     EXPECT_GT(labelStd, 0.01) << target;
+    // The weights carry the labels' standardisation; infer writes the head in the labels' units.
+    const std::string weights = folder.file(target + "/baseline_seed1.json");
+    const json w = learning::read_json_file(weights);
+    ASSERT_TRUE(w.contains("label_mean") && w.contains("label_std")) << target;
+    EXPECT_EQ(w["label_mean"]["shape"], json::array({1}));
+    EXPECT_FLOAT_EQ(w["label_mean"]["data"][0].get<float>(),
+                    summary["target"]["labelMean"].get<float>());
+    EXPECT_FLOAT_EQ(w["label_std"]["data"][0].get<float>(), float(labelStd));
+    const auto net = learning::load_perception_net<float>(weights);
+    InferOptions io;
+    io.weights = weights, io.data = folder.file("test1.h5"), io.out = folder.file("infer.h5");
+    io.window = config["window"].get<int>(), io.stride = 7;
+    runInfer(io);
+    const ArrayFile f = readArrayFile(io.out, {"window_start", "heads/perception"});
+    const Series series = loadSeries(io.data, 200);
+    for (size_t i : {size_t(0), size_t(5)}) {
+      const auto batch = learning::make_window_batch(
+          series.p, std::vector<int>{int(f.at("window_start").values[i])}, io.window);
+      const float standardised = net.head_infer("perception", net.hidden_infer(batch))(0, 0);
+      EXPECT_NEAR(f.at("heads/perception").values[i],
+                  standardised * float(labelStd) + summary["target"]["labelMean"].get<float>(),
+                  1e-5 * (1 + labelStd))
+          << target;
+    }
     EXPECT_LT(summary["agents"]["baseline"]["finalTrainMseMean"].get<double>(),
               0.5 * labelStd * labelStd)
         << target << "\n"

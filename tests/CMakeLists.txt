@@ -24,6 +24,18 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/torch_roundtrip_test.py
                    $<TARGET_FILE:driver>)
   set_tests_properties(tools.torch_roundtrip PROPERTIES LABELS driver)
+  # docs/learning.md's PyTorch twin, extracted from the page and run on every committed weights
+  # file (and a perceive net with label_mean/label_std): it loads each, and h and the heads equal
+  # `driver infer`'s.
+  add_test(NAME tools.docs_twin
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/docs_twin_test.py
+                   $<TARGET_FILE:driver>)
+  set_tests_properties(tools.docs_twin PROPERTIES LABELS "driver;tools")
+  # tools/convert_weights.py run by its shebang: the state_dict's standardisation, a saved module
+  # refused, tensor names and shapes checked against --like.
+  add_test(NAME tools.convert_weights
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/convert_weights_test.py)
+  set_tests_properties(tools.convert_weights PROPERTIES LABELS "driver;tools")
   # tools/pack_run_folder.sh (how an rl campaign crosses sessions) on a fabricated output folder.
   add_test(NAME tools.pack_run_folder
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/pack_run_folder_test.sh)
@@ -84,6 +96,12 @@ if(NOT PERCEPTFOAM_LEARNING_ONLY)
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/env_synthetic_test.py
                      $<TARGET_FILE:driver>)
     set_tests_properties(python.env_synthetic PROPERTIES LABELS driver
+                         ENVIRONMENT PYTHONPATH=${CMAKE_BINARY_DIR}/python)
+    # An environment's life (close and `with` free its name; closed, it refuses reset and step)
+    # and make's config files (comments; missing, invalid or a list: named errors).
+    add_test(NAME python.env_lifecycle
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/env_lifecycle_test.py)
+    set_tests_properties(python.env_lifecycle PROPERTIES LABELS "driver;python"
                          ENVIRONMENT PYTHONPATH=${CMAKE_BINARY_DIR}/python)
     if(PERCEPTFOAM_BUILD_OPENFOAM_PLUGIN)
       add_test(NAME python.env_openfoam

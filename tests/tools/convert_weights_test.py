@@ -142,7 +142,7 @@ with tempfile.TemporaryDirectory() as tmp:
     # ... and against the meta of a to-torch file.
     r = run("to-torch", weights, tmp / "full.pt")
     check(r.returncode == 0, f"to-torch: {r.stderr}")
-    full = torch.load(tmp / "full.pt")
+    full = torch.load(tmp / "full.pt") if r.returncode == 0 else {"state_dict": {}, "meta": {}}
     full["state_dict"]["encoder.0.bias"] = torch.zeros(3)
     torch.save(full, tmp / "full-bad.pt")
     r = run("to-json", tmp / "full-bad.pt", tmp / "fb.json")

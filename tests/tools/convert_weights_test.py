@@ -91,7 +91,8 @@ with tempfile.TemporaryDirectory() as tmp:
           f"without input tensors, --like's taken with a note: {r.returncode} {r.stderr}")
     if r.returncode == 0:
         out = json.loads((tmp / "no-input.json").read_text())
-        check(out["input_mean"]["data"] == original["input_mean"]["data"], "--like's input_mean")
+        check(out.get("input_mean", {}).get("data") == original["input_mean"]["data"],
+              "--like's input_mean written")
     # ... and where the --like file has none either (its meta without standardisation): refused.
     bare = json.loads(weights.read_text())
     for k in ("input_mean", "input_std"):

@@ -130,6 +130,62 @@ TEST_F(WeightsFile, StandardisationTensorsWinOverMetaAndOlderFilesLoad) {
   EXPECT_THROW(load_perception_net<float>(path("zero.json")), std::runtime_error);
 }
 
+// The labels' standardisation of a one-head net (perceive's standardiseLabels) travels as the
+// tensors label_mean / label_std, shape [outputs]; a file without them loads with none; they are
+// checked by name, shape and sign, and a partial load of the encoder ignores them.
+TEST_F(WeightsFile, LabelStandardisationTensorsRoundTripAndAreChecked) {
+  PerceptionConfig config;
+  config.heads = {{"perception", {16, 2}}};
+  PerceptionNet<float> net(config, 1);
+  EXPECT_EQ(net_to_json(net).count("label_mean"), 0u);  // none set: none written
+  net.label_standardisation.mean = Vec<float>::Constant(2, -0.35f);
+  net.label_standardisation.std = Vec<float>::Constant(2, 0.08f);
+  net.label_standardisation.mean(1) = 4.0f;
+  save_weights(path("p.json"), net);
+  nlohmann::json j = read_json_file(path("p.json"));
+  EXPECT_EQ(j.at("label_mean").at("shape"), nlohmann::json({2}));
+  EXPECT_EQ(j.at("label_std").at("data")[1].get<float>(), 0.08f);
+  const PerceptionNet<float> back = load_perception_net<float>(path("p.json"));
+  ASSERT_EQ(back.label_standardisation.mean.size(), 2);
+  EXPECT_EQ(back.label_standardisation.mean(1), 4.0f);
+  EXPECT_EQ(back.label_standardisation.std(0), 0.08f);
+  // Without them (a file of before): loads, with none.
+  j["meta"].erase("checksum");
+  nlohmann::json old = j;
+  old.erase("label_mean"), old.erase("label_std");
+  write_json_file(path("old.json"), old);
+  EXPECT_EQ(load_perception_net<float>(path("old.json")).label_standardisation.mean.size(), 0);
+  // The encoder alone into another net: they are the head's, not loaded, not refused.
+  PerceptionNet<float> other(config, 2);
+  load_weights(path("p.json"), other, LoadOptions{{"encoder", "gru"}});
+  EXPECT_EQ(other.label_standardisation.mean.size(), 0);
+  const auto error = [&](const nlohmann::json& file) {
+    write_json_file(path("bad.json"), file);
+    try {
+      load_perception_net<float>(path("bad.json"));
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("loaded");
+  };
+  nlohmann::json bad = j;
+  bad.erase("label_std");
+  EXPECT_EQ(error(bad), path("bad.json") + ": tensor 'label_mean' without 'label_std'");
+  bad = j;
+  bad["label_std"] = {{"shape", {3}}, {"data", {1, 1, 1}}};
+  EXPECT_NE(error(bad).find(path("bad.json") + ": tensor 'label_std'"), std::string::npos)
+      << error(bad);
+  bad = j;
+  bad["label_std"]["data"][1] = 0.0;
+  EXPECT_EQ(error(bad), path("bad.json") + ": tensor 'label_std' value 1 is not positive");
+  // Two heads: whose labels would they be? Refused.
+  PerceptionNet<float> two(PerceptionConfig{}, 1);
+  nlohmann::json t = net_to_json(two);
+  t["label_mean"] = j["label_mean"], t["label_std"] = j["label_std"];
+  EXPECT_NE(error(t).find("belong to a net of one head; this one has 2"), std::string::npos)
+      << error(t);
+}
+
 TEST_F(WeightsFile, AnEditedFileIsRefusedWithTheWayOutAndLoadsOnceRestamped) {
   PerceptionNet<float> net(PerceptionConfig{}, 1);
   save_weights(path("w.json"), net);

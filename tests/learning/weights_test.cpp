@@ -135,7 +135,7 @@ TEST_F(WeightsFile, StandardisationTensorsWinOverMetaAndOlderFilesLoad) {
 // checked by name, shape and sign, and a partial load of the encoder ignores them.
 TEST_F(WeightsFile, LabelStandardisationTensorsRoundTripAndAreChecked) {
   PerceptionConfig config;
-  config.heads = {{"perception", {16, 2}}};
+  config.heads = {{"perception", {16, 2}, Activation::kReLU}};
   PerceptionNet<float> net(config, 1);
   EXPECT_EQ(net_to_json(net).count("label_mean"), 0u);  // none set: none written
   net.label_standardisation.mean = Vec<float>::Constant(2, -0.35f);

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -268,10 +269,13 @@ Standardisation<T> label_standardisation_of(const nlohmann::json& j, const Perce
     throw std::runtime_error(source + ": tensor '" + (has_mean ? kLabelMean : kLabelStd) +
                              "' without '" + (has_mean ? kLabelStd : kLabelMean) + "'");
   const auto& heads = net.config().heads;
+  if (!only.empty() && std::none_of(heads.begin(), heads.end(), [&](const HeadSpec& head) {
+        return in_scope(head.name + ".x", only);
+      }))
+    return kept;  // the head is not loaded: nor are its labels' numbers
   if (heads.size() != 1)
     throw std::runtime_error(source + ": tensors 'label_mean' / 'label_std' belong to a net of " +
                              "one head; this one has " + std::to_string(heads.size()));
-  if (!only.empty() && !in_scope(heads.front().name + ".x", only)) return kept;
   const int outputs = heads.front().sizes.back();
   RowMat<T> mean, std;
   tensor_from_json(j.at(kLabelMean), {outputs}, mean, source + ": tensor '" + kLabelMean + "'");

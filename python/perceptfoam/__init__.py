@@ -29,6 +29,9 @@ names), preset (paper, paperSmall (default), reduced, tiny) and stallTimeout; ev
 a field of `driver rl`'s config (docs/config.md: window, actionsPerEpisode, developTime, mesh,
 Re, bounds, reward, ...). A bad value raises ValueError naming the field and its allowed range.
 
+close() (or leaving a `with` block) stops the flow and frees OUT/<name> at once for another
+environment of the same name; a closed environment refuses reset and step.
+
 With gymnasium importable, FlowEnv is a gymnasium.Env and its spaces are gymnasium.spaces.Box;
 without it, the same methods and a small Box with shape, low, high, dtype, sample() and contains().
 """

@@ -395,6 +395,7 @@ TEST(Perceive, LabelBudgetAndValidationSliceSelectTheReportedStep) {
 
   config["labelUnits"] = 60;  // the set holds 50 units
   o.configPath = writeConfig(folder, "perceive.json", config);
+  o.out = folder.file("perceive-60");  // (the finished run's folder refuses any fresh run)
   EXPECT_NE(errorOf([&] {
               runPerceive(o);
             }).find("perceive.json: field 'labelUnits' = 60 exceeds the 50 time units of"),
@@ -626,7 +627,7 @@ TEST(Perceive, AFreshRunRefusesAFinishedFolderAndChangesNothingInIt) {
   TempFolder folder;
   std::ostringstream log;
   const std::string weights = pretrainOnWaves(folder, log);
-  PerceiveOptions o = perceiveOnWaves(folder, log, {});
+  PerceiveOptions o = perceiveOnWaves(folder, log, json::object());
   o.pretrained = parsePretrainedAgents({weights});
   o.out = folder.file("run");
   ASSERT_TRUE(runPerceive(o).finished);

@@ -177,9 +177,13 @@ def to_json(src, dst, like=None):
     state, meta = load_saved(src)
     like_tensors = None
     if like is not None:  # the architecture (and meta) from --like
-        with open(like) as f:
-            like_json = json.load(f)
-        like_meta = like_json.pop("meta")
+        try:
+            with open(like) as f:
+                like_json = json.load(f)
+            like_meta = like_json.pop("meta")
+            like_meta["architecture"]["taps"]
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+            fail(f"--like {like}: not a PerceptFoam weights file ({type(e).__name__}: {e})")
         like_tensors = like_json
         meta = meta if meta is not None else like_meta
         against = f"--like {like}"

@@ -8,12 +8,14 @@
 --environment synthetic --preset paperSmall --config CONFIG --encoder baseline --repeats SEEDS
 --out OUT/<config name>` (resumable: --resume). `summarise` reads each setting's runs: the
 endpoint (mean Cd of episodes 81-100, against the state-blind optimum 0.365625 and the
-state-aware 0.35 of driver/fluid/synthetic_environment.hpp), and what the updates did (the
-largest and the median approx KL logged, the share of updates the KL guard stopped, the median
+state-aware 0.35 of driver/fluid/synthetic_environment.hpp), how closely the chosen distance
+follows the wake (wake_correlation), and what the updates did (the largest approx KL and the
+median over episodes 81-100, the share of updates the KL guard stopped, the median
 explained variance of the critic, the median |correlation| of the advantages with the step).
 """
 import argparse
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -28,6 +30,17 @@ def read_log(path):
     return [json.loads(t) for t in Path(path).read_text().splitlines() if t.strip()]
 
 
+def wake_correlation(log):
+    """Over episodes 81-100: the correlation of the distance chosen with the wake phase's best
+    distance 0.65 + 0.25 cos(1.3 t_start) (the synthetic wake's landscape)."""
+    chosen, best = [], []
+    for line in log[80:100]:
+        for a in line["actions"]:
+            chosen.append(abs(a["y_target"]))
+            best.append(0.65 + 0.25 * math.cos(1.3 * a["t_start"]))
+    return statistics.correlation(chosen, best)
+
+
 def summarise_setting(folder):
     runs = []
     for log_path in sorted(Path(folder).glob("baseline-seed*/log.jsonl")):
@@ -37,6 +50,7 @@ def summarise_setting(folder):
         endpoint = statistics.mean(l["mean_cd"] for l in log[80:100])
         runs.append({"run": log_path.parent.name, "endpoint": endpoint,
                      "beats_state_blind": endpoint < STATE_BLIND,
+                     "wake_correlation_81_100": wake_correlation(log),
                      "max_approx_kl": max(l["approx_kl"] for l in log),
                      "median_approx_kl_81_100": statistics.median(l["approx_kl"] for l in log[80:]),
                      "kl_stopped_share": statistics.mean(float(l.get("kl_stopped", False)) for l in log),
@@ -50,6 +64,8 @@ def summarise_setting(folder):
             "mean_endpoint": statistics.mean(r["endpoint"] for r in runs),
             "beat_state_blind": sum(r["beats_state_blind"] for r in runs),
             "max_approx_kl": max(r["max_approx_kl"] for r in runs),
+            "median_wake_correlation": statistics.median(r["wake_correlation_81_100"] for r in runs),
+            "median_late_approx_kl": statistics.median(r["median_approx_kl_81_100"] for r in runs),
             "median_explained_variance": statistics.median(r["median_explained_variance"] for r in runs),
             "median_abs_advantage_step_correlation": statistics.median(
                 r["median_abs_advantage_step_correlation"] for r in runs)}
@@ -85,7 +101,8 @@ def main():
     for s in settings:
         print(f"{s['setting']}: endpoint {s['mean_endpoint']:.4f} ({s['beat_state_blind']} of "
               f"{len(s['runs'])} below the state-blind {STATE_BLIND:.4f}), largest KL "
-              f"{s['max_approx_kl']:.3f}, explained variance {s['median_explained_variance']:.2f}, "
+              f"{s['max_approx_kl']:.3f} (late median {s['median_late_approx_kl']:.3f}), wake "
+              f"correlation {s['median_wake_correlation']:.2f}, explained variance {s['median_explained_variance']:.2f}, "
               f"|adv-step corr| {s['median_abs_advantage_step_correlation']:.2f}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

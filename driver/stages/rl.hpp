@@ -80,13 +80,13 @@ struct RlConfig {
   std::string stdSchedule = "exponential";
   // PPO's hyper-parameters, documented once in learning/ppo.h; their config fields keep the
   // names of the paper's table (gamma, gaeLambda, clip, ppoEpochs, minibatch, policyLr, ...).
-  // Here the KL guard is on (targetKl 0.02; the library's default is off): chosen on the
+  // Here the KL guard is on (targetKl 0.01; the library's default is off): chosen on the
   // synthetic wake at the paper's budget (data/rl/synthetic-trust-region/summary.json), where it
-  // keeps every update's KL below 0.03 at the same endpoint as without it (0.3543 against 0.3542
+  // keeps every update's KL below 0.015 at the same endpoint as without it (0.3548 against 0.3542
   // over 5 seeds), while without it the late updates' median KL is 0.099 and the largest 0.77.
   learning::PpoHyperParameters ppo = [] {
     learning::PpoHyperParameters p;
-    p.target_kl = 0.02;
+    p.target_kl = 0.01;
     return p;
   }();
   // Rewards minus the mean reward of every action so far (this episode's included) before GAE:

@@ -122,7 +122,7 @@ class FollowerPolicy : public ReferencePolicy {
 };
 
 // The follower's controller on a perception model's estimate of the obstacle's y from the window
-// (in label units: de-standardised with the file's label_mean / label_std when it has them).
+// (in label units: de-standardised with the file's label standardisation when it has one).
 class PerceptionFollowerPolicy : public ReferencePolicy {
  public:
   PerceptionFollowerPolicy(const ReferencePolicyConfig& c, int taps) : c_(c) {
@@ -142,15 +142,10 @@ class PerceptionFollowerPolicy : public ReferencePolicy {
     if (!net_->has_head(kHead))
       throw ConfigError("rl: reference.weights " + path + " has no '" + kHead +
                         "' head: it is not a `driver perceive` weights file");
-    const nlohmann::json file = learning::read_json_file(path);
-    const auto scalar = [&](const char* name, double fallback) {
-      if (!file.contains(name)) return fallback;
-      const nlohmann::json& v = file.at(name);
-      const nlohmann::json& values = v.is_object() && v.contains("data") ? v.at("data") : v;
-      return values.is_array() ? values.at(0).get<double>() : values.get<double>();
-    };
-    labelMean_ = scalar("label_mean", 0.0);
-    labelStd_ = scalar("label_std", 1.0);
+    // In label units: the file's label standardisation when it has one (driver perceive writes
+    // it), else the head's outputs are taken as they are.
+    const learning::Standardisation<float>& labels = net_->label_standardisation;
+    if (labels.mean.size() > 0) labelMean_ = labels.mean(0), labelStd_ = labels.std(0);
   }
   AgentMove decide(const DecisionState& s) override {
     const auto batch = learning::stack_windows<float>({*s.window});

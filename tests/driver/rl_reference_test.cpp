@@ -251,6 +251,13 @@ TEST(PerceptionFollower, FollowsItsModelsEstimateAndBadWeightsFailBeforeAnyFlowI
       net.head_infer("perception", net.hidden_infer(learning::stack_windows<float>({window})));
   const AgentMove move = policy->decide({10.0, 0.0, &window, 0.1});
   EXPECT_NEAR(move.yTarget, std::clamp(double(estimate(0, 0)), -1.0, 1.0), 1e-6);
+  // A model trained on standardised labels: its output is de-standardised (y std + mean).
+  net.label_standardisation.mean = learning::Vec<float>::Constant(1, 0.25f);
+  net.label_standardisation.std = learning::Vec<float>::Constant(1, 0.5f);
+  learning::save_weights(weights, net);
+  const auto standardised = makeReferencePolicy("perceptionFollower", reference, {}, kTaps);
+  EXPECT_NEAR(standardised->decide({10.0, 0.0, &window, 0.1}).yTarget,
+              std::clamp(0.5 * double(estimate(0, 0)) + 0.25, -1.0, 1.0), 1e-6);
 
   // Missing, absent and mismatched weights are config errors naming the file, before the
   // developed flow is made.

@@ -180,15 +180,26 @@ TEST(RlSynthetic, PpoBeatsTheBestStateBlindPolicyAndTheNoUpdateControl) {
   EXPECT_GE(beatControl, 4) << table.str();
 
   // The learned actions follow the wake: over episodes 81-100 the distance chosen correlates
-  // with the phase's best distance, 0.65 + 0.25 cos(1.3 t_start).
-  const std::vector<json> log = readJsonLines(dir.path() + "/ppo/baseline-seed0/log.jsonl");
+  // with the phase's best distance, 0.65 + 0.25 cos(1.3 t_start), by more than 0.5 in the median
+  // seed (one seed alone varies: 0.52-0.93 with the campaigns' settings, 0.44-0.96 with the KL
+  // guard at 0.01, data/rl/synthetic-trust-region/summary.json's runs).
+  std::vector<double> correlations;
   std::vector<double> chosen, best;
-  for (size_t e = 80; e < log.size(); ++e)
-    for (const json& a : log[e].at("actions")) {
-      chosen.push_back(std::abs(a.at("y_target").get<double>()));
-      best.push_back(0.65 + 0.25 * std::cos(1.3 * a.at("t_start").get<double>()));
-    }
-  EXPECT_GT(learning::correlation(chosen, best), 0.5) << table.str();
+  for (int seed = 4; seed >= 0; --seed) {
+    const std::vector<json> log =
+        readJsonLines(dir.path() + "/ppo/baseline-seed" + std::to_string(seed) + "/log.jsonl");
+    chosen.clear(), best.clear();
+    for (size_t e = 80; e < log.size(); ++e)
+      for (const json& a : log[e].at("actions")) {
+        chosen.push_back(std::abs(a.at("y_target").get<double>()));
+        best.push_back(0.65 + 0.25 * std::cos(1.3 * a.at("t_start").get<double>()));
+      }
+    correlations.push_back(learning::correlation(chosen, best));
+    table << "seed " << seed << ": correlation with the wake " << correlations.back() << "\n";
+  }
+  std::sort(correlations.begin(), correlations.end());
+  EXPECT_GT(correlations[2], 0.5) << table.str();
+  const std::vector<json> log = readJsonLines(dir.path() + "/ppo/baseline-seed0/log.jsonl");
   // And the position mean left zero (distance 0.5), where the old sign-folding mapping had no
   // gradient, towards the landscape's 0.65 on average.
   double meanDistance = 0;

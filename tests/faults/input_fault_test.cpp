@@ -125,6 +125,8 @@ std::vector<BadValue> badValues(const FieldRow& f) {
   const std::regex list(R"(^integers, each in ([\[(])(\S+), (\S+)([\])])$)");
   if (f.allowed == "true or false") {
     out.push_back({"yes", prefix + " must be true or false"});
+  } else if (f.allowed == "any text") {
+    out.push_back({5, prefix + " must be a string"});
   } else if (f.allowed == "integer >= 0") {
     out.push_back({-1, prefix + " = -1 is out of range (integer >= 0)"});
     out.push_back({0.5, prefix + " must be an integer"});
@@ -184,7 +186,14 @@ TEST(ConfigFaults, EveryFieldOutOfRangeNamesFileFieldAndRange) {
       for (const BadValue& bad : badValues(row)) {
         SCOPED_TRACE(kind.name + " " + row.name + " = " + bad.value.dump());
         const std::string path = dir.file(kind.name + "-" + std::to_string(runs) + ".json");
-        writeJson(path, {{row.name, bad.value}});
+        // A dotted name is a nested field: {"reference": {"holdTime": value}}.
+        json value = bad.value;
+        std::string name = row.name;
+        for (size_t dot = name.rfind('.'); dot != std::string::npos; dot = name.rfind('.')) {
+          value = json{{name.substr(dot + 1), value}};
+          name = name.substr(0, dot);
+        }
+        writeJson(path, {{name, value}});
         const std::string written = readText(path);
         ++runs;
         const std::string error = errorOf([&] { kind.parse(path); });
@@ -225,7 +234,11 @@ TEST(ConfigFaults, HandWrittenBadValuesAreRefusedWithTheirMessages) {
       {"rl",
        {{"reward", "speed"}},
        "field 'reward' = \"speed\" is not allowed (one of: drag, drag_power, station_keeping, "
-       "lift_fluctuation)"},
+       "lift_fluctuation, harvest)"},
+      {"rl", {{"reference", {{"lag", "late"}}}}, "field 'reference.lag' must be a number"},
+      {"rl",
+       {{"obstacleMode", "sinusoid"}},
+       "field 'obstacleMode' = \"sinusoid\" is not allowed (one of: fixed, random)"},
       {"pretrain",
        {{"batchSize", 10}, {"chunks", 4}},
        "field 'batchSize' = 10 must be a multiple of 'chunks' = 4"},

@@ -11,6 +11,7 @@
 #include "driver/core/run_lock.hpp"
 #include "driver/stages/rl_run.hpp"
 #include "driver/stages/rl_task_environment.hpp"
+#include "learning/state_dict.h"
 
 namespace perceptfoam {
 namespace fs = std::filesystem;
@@ -118,6 +119,21 @@ RlResult runRl(const RlOptions& given) {
   }
   if (!options.weights.empty() && !fs::exists(options.weights))
     throw ConfigError("rl: --weights " + options.weights + ": no such file");
+  // The weights file is read and checked against the flow's taps now, before any folder or
+  // flow is made (a bad file would otherwise be found after the developed flow, ~15 min).
+  if (!options.weights.empty()) {
+    learning::PerceptionConfig architecture;
+    try {
+      architecture =
+          learning::architecture_of(learning::read_json_file(options.weights), options.weights);
+    } catch (const std::exception& error) {
+      throw ConfigError("rl: --weights " + std::string(error.what()));
+    }
+    if (architecture.taps != RlTaskEnvironment::taps())
+      throw ConfigError("rl: --weights " + options.weights + " is a model of " +
+                        std::to_string(architecture.taps) + " taps, the flow has " +
+                        std::to_string(RlTaskEnvironment::taps()));
+  }
   if (options.envs < 1 || options.repeats < 1)
     throw ConfigError("rl: --envs and --repeats must be at least 1");
   if (!options.runName.empty()) {

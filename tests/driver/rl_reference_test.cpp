@@ -287,6 +287,32 @@ TEST(PerceptionFollower, FollowsItsModelsEstimateAndBadWeightsFailBeforeAnyFlowI
   EXPECT_FALSE(fs::exists(out + "/developed"));
 }
 
+// A weights file that is not one, or one of other taps, is refused naming it before the run's
+// folder or its developed flow exists.
+TEST(RlReferences, BadWeightsAreRefusedNamingTheFileBeforeAnyFolderIsMade) {
+  TempFolder dir;
+  const std::string notWeights = dir.path() + "/notes.json";
+  std::ofstream(notWeights) << json{{"hello", 1}}.dump();
+  learning::PerceptionConfig small;
+  small.taps = 100;
+  learning::PerceptionNet<float> hundred(small, 1);
+  const std::string taps100 = dir.path() + "/taps100.json";
+  learning::save_weights(taps100, hundred);
+  for (const std::string& weights : {notWeights, taps100}) {
+    RlOptions o = syntheticRlOptions(dir.path() + "/out", "");
+    o.encoders = {"pretrained"};
+    o.weights = weights;
+    const std::string error = errorOf([&] { runRl(o); });
+    EXPECT_NE(error.find(weights), std::string::npos) << error;
+    EXPECT_FALSE(fs::exists(dir.path() + "/out")) << error;
+  }
+  RlOptions o = syntheticRlOptions(dir.path() + "/out", "");
+  o.encoders = {"pretrained"};
+  o.weights = taps100;
+  EXPECT_NE(errorOf([&] { runRl(o); }).find("is a model of 100 taps, the flow has 200"),
+            std::string::npos);
+}
+
 TEST(RlReferences, UnknownEncodersAndBadRunNamesAreRefusedNamingTheChoices) {
   TempFolder dir;
   RlOptions o = syntheticRlOptions(dir.path() + "/out", "");

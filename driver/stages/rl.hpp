@@ -82,8 +82,9 @@ struct RlConfig {
   // names of the paper's table (gamma, gaeLambda, clip, ppoEpochs, minibatch, policyLr, ...).
   // Here the KL guard is on (targetKl 0.01; the library's default is off): chosen on the
   // synthetic wake at the paper's budget (data/rl/synthetic-trust-region/summary.json), where it
-  // keeps every update's KL below 0.015 at the same endpoint as without it (0.3548 against 0.3542
-  // over 5 seeds), while without it the late updates' median KL is 0.099 and the largest 0.77.
+  // keeps every update's KL below 0.015 at the same endpoint as the campaigns' settings (no
+  // guard, cumulative baseline: 0.3548 against 0.3542 over 5 seeds), whose late updates' median
+  // KL is 0.099 and the largest 0.77.
   learning::PpoHyperParameters ppo = [] {
     learning::PpoHyperParameters p;
     p.target_kl = 0.01;

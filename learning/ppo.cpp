@@ -215,9 +215,13 @@ NamedParameters<float> PpoAgent::trainable(PerceptionNet<float>& net, const char
   return params;
 }
 
-Vec<float> PpoAgent::policy_mean(const Mat<float>& window) const {
+Vec<float> policy_mean(const PerceptionNet<float>& policy, const Mat<float>& window) {
   const WindowBatch<float> batch = stack_windows<float>({window});
-  return policy_->head_infer(kPolicyHead, policy_->hidden_infer(batch)).col(0).array().tanh();
+  return policy.head_infer(PpoAgent::kPolicyHead, policy.hidden_infer(batch)).col(0).array().tanh();
+}
+
+Vec<float> PpoAgent::policy_mean(const Mat<float>& window) const {
+  return learning::policy_mean(*policy_, window);
 }
 
 double PpoAgent::value(const Mat<float>& window) const {

@@ -150,6 +150,10 @@ double explained_variance(const std::vector<double>& prediction, const std::vect
 // Pearson correlation of x and y; 0 where either has no variance.
 double correlation(const std::vector<double>& x, const std::vector<double>& y);
 
+// The mean action of a policy network (its "policy" head, tanh) for one window: what the agent
+// draws around in training and acts by in evaluation.
+Vec<float> policy_mean(const PerceptionNet<float>& policy, const Mat<float>& window);
+
 class PpoAgent {
  public:
   static constexpr const char* kPolicyHead = "policy";

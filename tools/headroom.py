@@ -276,14 +276,17 @@ def analyse_task(task, scored, plan):
 
 def analyse(runs, plan, json_path, figure):
     settings = expand(plan)
-    missing = [f"{s['flow']}/{s['name']}" for s in settings if not finished(runs, plan, s)]
+    done = [s for s in settings if finished(runs, plan, s)]
+    missing = [f"{s['flow']}/{s['name']}" for s in settings if s not in done]
+    series = {(s["flow"], s["name"]): samples(runs, s) for s in done}  # read once, every task
     tasks = []
     for task in plan["tasks"]:
         scored = {}
-        for s in settings:
-            if s["flow"] == task["flow"] and finished(runs, plan, s):
-                scored[s["name"]] = (s, score_blocks(samples(runs, s), task["metric"], plan["from"],
-                                                     plan["to"], task.get("window", plan["block"])))
+        for s in done:
+            if s["flow"] == task["flow"]:
+                scored[s["name"]] = (s, score_blocks(series[(s["flow"], s["name"])], task["metric"],
+                                                     plan["from"], plan["to"],
+                                                     task.get("window", plan["block"])))
         if scored:
             tasks.append(analyse_task(task, scored, plan))
     out = {"about": "tools/headroom.py analyse: the protocol in docs/rl.md 'Headroom'",
@@ -397,8 +400,8 @@ def status(runs, plan):
     units_left = 0.0
     rates = []
     for s in settings:
-        t = reached(runs, s)
         log = read_lines(run_dir(runs, s) / "log.jsonl")
+        t = log[-1]["t_end"] if log else None
         if t is not None and t >= plan["to"] - 1e-9:
             done += 1
             state = "finished"

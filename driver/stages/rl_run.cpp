@@ -79,9 +79,11 @@ class RlRun {
     if (!o_.weights.empty()) {
       weights = learning::read_json_file(o_.weights);
       arch = learning::architecture_of(weights, o_.weights);
-      learning::PerceptionNet<float> file(arch);
-      learning::load_net_json(weights, file, o_.weights);  // checks the file, reads its statistics
-      standardisation = file.encoder.standardisation;
+      auto file = std::make_unique<learning::PerceptionNet<float>>(arch);
+      learning::load_net_json(weights, *file, o_.weights);  // checks the file, reads its statistics
+      standardisation = file->encoder.standardisation;
+      // `driver rl evaluate`: the file is the policy that acts.
+      if (encoder_ == "evaluate") evaluated_ = std::move(file);
     } else {
       standardisation = learning::Standardisation<float>::fit(developed_.frames.matrix());
     }
@@ -89,9 +91,7 @@ class RlRun {
                                                   encoder_ == "pretrained" ? &weights : nullptr,
                                                   o_.weights, c_.ppo, seed_);
     updateRng_.reseed(seed_ * 7919 + 3);
-    if (encoder_ == "evaluate") {
-      evaluated_ = std::make_unique<learning::PerceptionNet<float>>(
-          learning::load_perception_net<float>(o_.weights));
+    if (evaluated_) {
       if (!evaluated_->has_head(learning::PpoAgent::kPolicyHead))
         throw ConfigError("rl evaluate: " + o_.weights + " has no '" +
                           learning::PpoAgent::kPolicyHead +
@@ -314,12 +314,7 @@ class RlRun {
       } else if (encoder_ == "stationary") {
         x << -1.0f, 0.0f;  // a_pos = -1: hold the centreline for minMoveTime
       } else if (evaluated_) {
-        // The trained policy's mean action: tanh of its head, no noise.
-        const auto batch = learning::stack_windows<float>({window});
-        x = evaluated_->head_infer(learning::PpoAgent::kPolicyHead, evaluated_->hidden_infer(batch))
-                .col(0)
-                .array()
-                .tanh();
+        x = learning::policy_mean(*evaluated_, window);  // the trained policy's, no noise
       } else {
         const learning::ActionChoice choice = agent_->act(window, std, rng);
         x = choice.action;
